@@ -1,5 +1,6 @@
-# Microbenchmarks. bench/micro/*.cpp: one Google Benchmark executable (furrow-bench-micro).
-# bench/ba: the local-BA comparison against Ceres (furrow-bench-ba), in its own CMakeLists.
+# Microbenchmarks. bench/micro/*.cpp: one Google Benchmark executable (furrow-bench-micro),
+# core only. Each other bench/<name>/ with a CMakeLists.txt is its own benchmark (e.g. bench/ba:
+# the local-BA comparison against Ceres, furrow-bench-ba).
 find_package(benchmark REQUIRED)
 file(GLOB micro_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/micro/*.cpp)
 if(micro_sources)
@@ -7,6 +8,9 @@ if(micro_sources)
   target_link_libraries(furrow-bench-micro PRIVATE furrow::core benchmark::benchmark_main)
   furrow_target_options(furrow-bench-micro)
 endif()
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/ba/CMakeLists.txt)
-  add_subdirectory(ba)
-endif()
+file(GLOB children LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
+foreach(child ${children})
+  if(IS_DIRECTORY ${child} AND EXISTS ${child}/CMakeLists.txt)
+    add_subdirectory(${child})
+  endif()
+endforeach()

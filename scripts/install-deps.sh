@@ -18,6 +18,12 @@ pkgs=(
   libeigen3-dev libgeographiclib-dev geographiclib-tools
   libopencv-dev libgpiod-dev catch2
   libceres-dev libbenchmark-dev
+  # plots (SVG and PNG from one drawing code) and YAML configs with line numbers in errors
+  libcairo2-dev libyaml-cpp-dev
+  # ROS1 bag I/O for the Rosario dataset's format
+  librosbag-storage-dev libsensor-msgs-dev librcpputils-dev libament-index-cpp-dev
+  # fuzzing (libFuzzer) and the gpsd tools used to validate furrow's NMEA output
+  clang-14 libclang-rt-14-dev gpsd-clients
 )
 if [ "$cross" -eq 1 ]; then
   pkgs+=(g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user mmdebstrap)
