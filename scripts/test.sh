@@ -1,0 +1,200 @@
+#!/usr/bin/env bash
+# furrow's test command (what CI runs through .ci/run). On a fresh Debian bookworm machine:
+#   bash scripts/test.sh
+# Stages, in order (each one's output also goes to <build>/logs/<stage>.log):
+#   deps         scripts/install-deps.sh --cross (apt-get update + install what is missing)
+#   native       RelWithDebInfo build of everything, ctest
+#   sanitize     Debug build with ASan+UBSan of the core (and drivers) tests, ctest
+#   cross-arm64  aarch64 cross build of the core (and drivers) tests against a Debian sysroot
+#                (scripts/make-sysroot.sh, cached), ctest through qemu-aarch64
+#   cross-armhf  the same for 32-bit ARM (arm-linux-gnueabihf, qemu-arm)
+#   consumer     cmake --install to a temporary prefix + the outside project tests/consumer
+#   fuzz         drivers/fuzz/run.sh 60 (only when that script exists)
+# Ends with a summary (stage, result, test counts, seconds) and the closing line
+# `N passed, N failed` over the ctest tests of all stages, where the consumer check and the
+# fuzzing run count as one test each, and a stage that fails before its tests run (deps,
+# configure, build) counts as one failed test. Exit status is 0 only when every stage passed.
+#
+# Options:
+#   --no-deps            skip the deps stage (packages already installed)
+#   --stages a,b,...     run only these stages (names above)
+#   --skip a,b,...       run all but these stages
+# Environment:
+#   FURROW_CI_BUILD_DIR  build directories (default <repo>/build-ci)
+#   FURROW_CI_JOBS       parallel build and test jobs (default: the number of cores)
+#   FURROW_SYSROOT_CACHE where sysroots are kept between runs (default /var/cache/furrow-sysroots)
+#   FURROW_FUZZ_SECONDS  seconds per fuzzer in the fuzz stage (default 60)
+set -uo pipefail
+
+src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+out="${FURROW_CI_BUILD_DIR:-$src/build-ci}"
+jobs="${FURROW_CI_JOBS:-$(nproc 2>/dev/null || echo 2)}"
+fuzz_seconds="${FURROW_FUZZ_SECONDS:-60}"
+all_stages=(deps native sanitize cross-arm64 cross-armhf consumer fuzz)
+
+only=""
+skip=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --no-deps) skip="$skip,deps" ;;
+    --stages) shift; only="${1:-}" ;;
+    --stages=*) only="${1#*=}" ;;
+    --skip) shift; skip="$skip,${1:-}" ;;
+    --skip=*) skip="$skip,${1#*=}" ;;
+    -h|--help) sed -n '2,29p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "test.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
+  esac
+  shift
+done
+for s in ${only//,/ } ${skip//,/ }; do
+  case " ${all_stages[*]} " in
+    *" $s "*) ;;
+    *) echo "test.sh: unknown stage '$s' (stages: ${all_stages[*]})" >&2; exit 2 ;;
+  esac
+done
+wanted() {
+  local s="$1"
+  if [ -n "$only" ] && [[ ",$only," != *",$s,"* ]]; then return 1; fi
+  [[ ",$skip," != *",$s,"* ]]
+}
+
+mkdir -p "$out/logs" "$out/counts"
+generator=(-G Ninja)
+command -v ninja >/dev/null 2>&1 || generator=()
+has_drivers=0
+[ -f "$src/drivers/CMakeLists.txt" ] && has_drivers=1
+
+# ---- helpers -----------------------------------------------------------------------------------
+# run_ctest STAGE DIR [ctest args]: runs the tests of DIR, records "passed failed" for STAGE.
+run_ctest() {
+  local stage="$1" dir="$2"
+  shift 2
+  local log="$out/logs/$stage.ctest.log" rc
+  ctest --test-dir "$dir" --output-on-failure --no-tests=error -j "$jobs" "$@" 2>&1 | tee "$log"
+  rc=${PIPESTATUS[0]}
+  local line passed=0 failed=0 total
+  line="$(grep -Eo '[0-9]+% tests passed, [0-9]+ tests? failed out of [0-9]+' "$log" | tail -n1)"
+  if [ -n "$line" ]; then
+    failed="$(sed -E 's/.*passed, ([0-9]+) tests? failed.*/\1/' <<<"$line")"
+    total="$(sed -E 's/.*out of ([0-9]+)/\1/' <<<"$line")"
+    passed=$((total - failed))
+  fi
+  if [ "$rc" -ne 0 ] && [ "$failed" -eq 0 ]; then failed=1; fi  # e.g. no tests found
+  echo "$passed $failed" >"$out/counts/$stage"
+  return "$rc"
+}
+
+# configure_build STAGE DIR [cmake args]: configure + build everything in DIR.
+configure_build() {
+  local stage="$1" dir="$2"
+  shift 2
+  echo "+ cmake -S $src -B $dir $*"
+  cmake -S "$src" -B "$dir" "${generator[@]}" "$@" || return 1
+  echo "+ cmake --build $dir -j $jobs"
+  cmake --build "$dir" -j "$jobs" || return 1
+}
+
+# ---- stages ------------------------------------------------------------------------------------
+stage_deps() {
+  bash "$src/scripts/install-deps.sh" --cross
+}
+
+stage_native() {
+  configure_build native "$out/native" -DCMAKE_BUILD_TYPE=RelWithDebInfo || return 1
+  run_ctest native "$out/native"
+}
+
+stage_sanitize() {
+  local args=(-DCMAKE_BUILD_TYPE=Debug -DFURROW_SANITIZE=address,undefined
+              -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)
+  [ "$has_drivers" -eq 1 ] || args+=(-DFURROW_CORE_ONLY=ON)
+  configure_build sanitize "$out/sanitize" "${args[@]}" || return 1
+  export ASAN_OPTIONS="detect_leaks=1:detect_stack_use_after_return=1:check_initialization_order=1:strict_string_checks=1"
+  export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+  run_ctest sanitize "$out/sanitize"
+}
+
+# stage_cross ARCH TOOLCHAIN
+stage_cross() {
+  local arch="$1" toolchain="$2" set=--core sysroot
+  [ "$has_drivers" -eq 1 ] && set=--full
+  sysroot="$(bash "$src/scripts/make-sysroot.sh" "$arch" "$set" | tail -n1)" || return 1
+  local args=(-DCMAKE_BUILD_TYPE=Release -DCMAKE_TOOLCHAIN_FILE="$src/toolchains/$toolchain"
+              -DCMAKE_SYSROOT="$sysroot" -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)
+  [ "$has_drivers" -eq 1 ] || args+=(-DFURROW_CORE_ONLY=ON)
+  configure_build "cross-$arch" "$out/cross-$arch" "${args[@]}" || return 1
+  run_ctest "cross-$arch" "$out/cross-$arch"
+}
+stage_cross-arm64() { stage_cross arm64 aarch64-linux-gnu.cmake; }
+stage_cross-armhf() { stage_cross armhf arm-linux-gnueabihf.cmake; }
+
+stage_consumer() {
+  bash "$src/scripts/check-consumer.sh" "$out/consumer" || return 1
+  echo "1 0" >"$out/counts/consumer"
+}
+
+stage_fuzz() {
+  if [ ! -f "$src/drivers/fuzz/run.sh" ]; then
+    echo "no drivers/fuzz/run.sh yet: nothing to fuzz"
+    echo "skipped" >"$out/counts/fuzz.skipped"
+    return 0
+  fi
+  bash "$src/drivers/fuzz/run.sh" "$fuzz_seconds" || return 1
+  echo "1 0" >"$out/counts/fuzz"
+}
+
+# ---- run ---------------------------------------------------------------------------------------
+declare -A result seconds
+run_start=$(date +%s)
+echo "furrow test.sh: $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg), build in $out"
+for s in "${all_stages[@]}"; do
+  wanted "$s" || { result[$s]="-"; continue; }
+  rm -f "$out/counts/$s" "$out/counts/$s.skipped"
+  echo
+  echo "================ stage $s ($(date -u +%H:%M:%S) UTC) ================"
+  t0=$(date +%s)
+  ( set -o pipefail; "stage_$s" ) 2>&1 | tee "$out/logs/$s.log"
+  rc=${PIPESTATUS[0]}
+  seconds[$s]=$(( $(date +%s) - t0 ))
+  if [ "$rc" -eq 0 ]; then
+    result[$s]="PASS"
+    [ -f "$out/counts/$s.skipped" ] && result[$s]="SKIP"
+  else
+    result[$s]="FAIL"
+    # Failed before any test ran (or outside ctest): one failure for the stage.
+    [ -f "$out/counts/$s" ] || echo "0 1" >"$out/counts/$s"
+  fi
+  echo "---------------- stage $s: ${result[$s]} in ${seconds[$s]} s ----------------"
+done
+
+total_passed=0
+total_failed=0
+status=0
+{
+  echo
+  echo "================ summary ================"
+  printf '%-12s %-6s %7s %7s %8s\n' stage result passed failed seconds
+  for s in "${all_stages[@]}"; do
+    if [ "${result[$s]}" = "-" ]; then
+      printf '%-12s %s\n' "$s" "not run (deselected)"
+      continue
+    fi
+    p=-; f=-
+    if [ -f "$out/counts/$s" ]; then
+      read -r p f <"$out/counts/$s"
+      total_passed=$((total_passed + p))
+      total_failed=$((total_failed + f))
+    fi
+    printf '%-12s %-6s %7s %7s %8s\n' "$s" "${result[$s]}" "$p" "$f" "${seconds[$s]}"
+    [ "${result[$s]}" = "FAIL" ] && status=1
+  done
+  echo "total time: $(( $(date +%s) - run_start )) s; logs in $out/logs"
+  if [ "$status" -eq 0 ] && [ "$total_passed" -eq 0 ]; then
+    echo "no test ran"
+    status=1
+    total_failed=$((total_failed + 1))
+  fi
+  echo "${total_passed} passed, ${total_failed} failed"
+} >"$out/summary.txt"
+cat "$out/summary.txt"
+exit "$status"
