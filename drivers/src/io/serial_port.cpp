@@ -1,0 +1,178 @@
+#include "furrow/drivers/io/serial_port.hpp"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+
+#include "furrow/common/error.hpp"
+
+namespace furrow::drivers::io {
+
+std::int64_t monotonicNowNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+namespace {
+
+speed_t baudConstant(int baud) {
+  switch (baud) {
+    case 4800: return B4800;
+    case 9600: return B9600;
+    case 19200: return B19200;
+    case 38400: return B38400;
+    case 57600: return B57600;
+    case 115200: return B115200;
+    case 230400: return B230400;
+    case 460800: return B460800;
+    case 921600: return B921600;
+    default: throw InvalidInput("serial: unsupported baud rate " + std::to_string(baud));
+  }
+}
+
+}  // namespace
+
+SerialPort::SerialPort(SerialConfig cfg) : SerialPort(std::move(cfg), Later{}) {
+  if (!isOpen()) throw Error("serial: cannot open " + cfg_.device + ": " + last_error_);
+}
+
+SerialPort::SerialPort(SerialConfig cfg, Later) : cfg_(std::move(cfg)) {
+  baudConstant(cfg_.baud);  // validate early
+  if (cfg_.retry_period_ms <= 0) throw InvalidInput("serial: retry period must be positive");
+  tryOpen();
+}
+
+SerialPort SerialPort::openLater(SerialConfig cfg) { return SerialPort(std::move(cfg), Later{}); }
+
+SerialPort::SerialPort(SerialPort&& o) noexcept
+    : cfg_(std::move(o.cfg_)), fd_(o.fd_), next_retry_ns_(o.next_retry_ns_), stats_(o.stats_),
+      last_error_(std::move(o.last_error_)) {
+  o.fd_ = -1;
+}
+
+SerialPort::~SerialPort() { closeFd(); }
+
+void SerialPort::closeFd() {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+}
+
+bool SerialPort::tryOpen() {
+  next_retry_ns_ = monotonicNowNs() + static_cast<std::int64_t>(cfg_.retry_period_ms) * 1000000LL;
+  const int fd = ::open(cfg_.device.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    last_error_ = std::strerror(errno);
+    ++stats_.failed_opens;
+    return false;
+  }
+  termios tio{};
+  if (tcgetattr(fd, &tio) != 0) {
+    last_error_ = std::string("not a tty: ") + std::strerror(errno);
+    ::close(fd);
+    ++stats_.failed_opens;
+    return false;
+  }
+  cfmakeraw(&tio);
+  tio.c_cflag |= CLOCAL | CREAD;
+  tio.c_cflag &= ~static_cast<tcflag_t>(CRTSCTS | CSTOPB);
+  tio.c_cc[VMIN] = 0;
+  tio.c_cc[VTIME] = 0;
+  const speed_t sp = baudConstant(cfg_.baud);
+  cfsetispeed(&tio, sp);
+  cfsetospeed(&tio, sp);
+  if (tcsetattr(fd, TCSANOW, &tio) != 0) {
+    last_error_ = std::string("tcsetattr: ") + std::strerror(errno);
+    ::close(fd);
+    ++stats_.failed_opens;
+    return false;
+  }
+  tcflush(fd, TCIFLUSH);
+  fd_ = fd;
+  ++stats_.opens;
+  last_error_.clear();
+  return true;
+}
+
+ReadResult SerialPort::read(std::span<std::uint8_t> buf, int timeout_ms) {
+  ReadResult r;
+  if (fd_ < 0) {
+    // wait for the next retry instant (bounded by the timeout), then try to reopen
+    const std::int64_t now = monotonicNowNs();
+    const std::int64_t wait_ns = next_retry_ns_ - now;
+    if (wait_ns > 0) {
+      const std::int64_t sleep_ns = std::min<std::int64_t>(wait_ns, timeout_ms * 1000000LL);
+      timespec ts{static_cast<time_t>(sleep_ns / 1000000000LL), static_cast<long>(sleep_ns % 1000000000LL)};
+      nanosleep(&ts, nullptr);
+      if (sleep_ns < wait_ns) {
+        r.status = ReadResult::Status::kTimeout;
+        r.t_ns = monotonicNowNs();
+        return r;
+      }
+    }
+    if (!tryOpen()) {
+      r.status = ReadResult::Status::kTimeout;
+      r.t_ns = monotonicNowNs();
+      return r;
+    }
+  }
+  pollfd p{fd_, POLLIN, 0};
+  const int pr = ::poll(&p, 1, timeout_ms);
+  r.t_ns = monotonicNowNs();
+  if (pr < 0) {
+    if (errno == EINTR) return r;  // timeout-like
+    last_error_ = std::strerror(errno);
+  } else if (pr == 0) {
+    return r;
+  } else if (p.revents & POLLIN) {
+    const ssize_t n = ::read(fd_, buf.data(), buf.size());
+    if (n > 0) {
+      r.status = ReadResult::Status::kData;
+      r.n = static_cast<std::size_t>(n);
+      stats_.bytes += r.n;
+      return r;
+    }
+    if (n < 0 && (errno == EAGAIN || errno == EINTR)) return r;
+    last_error_ = n == 0 ? "end of file (hang-up)" : std::strerror(errno);
+  } else {
+    last_error_ = (p.revents & POLLHUP) ? "hang-up" : "poll error";
+  }
+  // the device is gone: close, count, retry later
+  closeFd();
+  ++stats_.disconnects;
+  next_retry_ns_ = monotonicNowNs() + static_cast<std::int64_t>(cfg_.retry_period_ms) * 1000000LL;
+  r.status = ReadResult::Status::kDisconnected;
+  return r;
+}
+
+FileStream::FileStream(const std::string& path) {
+  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd_ < 0) throw Error("cannot open " + path + ": " + std::strerror(errno));
+}
+
+FileStream::~FileStream() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+ReadResult FileStream::read(std::span<std::uint8_t> buf, int /*timeout_ms*/) {
+  ReadResult r;
+  r.t_ns = monotonicNowNs();
+  const ssize_t n = ::read(fd_, buf.data(), buf.size());
+  if (n > 0) {
+    r.status = ReadResult::Status::kData;
+    r.n = static_cast<std::size_t>(n);
+  } else if (n == 0) {
+    r.status = ReadResult::Status::kEnd;
+  } else {
+    if (errno == EINTR) return r;
+    throw Error(std::string("read error: ") + std::strerror(errno));
+  }
+  return r;
+}
+
+}  // namespace furrow::drivers::io
