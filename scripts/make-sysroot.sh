@@ -8,8 +8,8 @@
 #           bookworm-ARCH-{core,full}
 #   --core  the minimal set for furrow::core and its tests (libc, libstdc++, Eigen,
 #           GeographicLib, Catch2)
-#   --full  (default) also what the drivers and the runtime link: libgpiod, OpenCV
-#           core/imgproc/features2d/calib3d/imgcodecs, yaml-cpp, cairo
+#   --full  (default) also what the drivers and the runtime link: libgpiod, OpenCV (all of
+#           libopencv-dev: its CMake package needs every module present), yaml-cpp, cairo
 #
 # Extra packages: FURROW_SYSROOT_EXTRA_PACKAGES="libfoo-dev libbar-dev".
 # Mirror: FURROW_DEBIAN_MIRROR (default http://deb.debian.org/debian).
@@ -57,10 +57,9 @@ security="${FURROW_DEBIAN_SECURITY_MIRROR:-http://deb.debian.org/debian-security
 
 pkgs=(libc6-dev libstdc++-12-dev libeigen3-dev libgeographiclib-dev catch2)
 if [ "$set_name" = "full" ]; then
-  pkgs+=(libgpiod-dev
-         libopencv-core-dev libopencv-imgproc-dev libopencv-features2d-dev
-         libopencv-calib3d-dev libopencv-imgcodecs-dev
-         libyaml-cpp-dev libcairo2-dev)
+  # OpenCV's CMake package (OpenCVConfig.cmake) is in libopencv-dev, which pulls in every
+  # module: the per-module -dev packages alone cannot be found by find_package(OpenCV).
+  pkgs+=(libgpiod-dev libopencv-dev libyaml-cpp-dev libcairo2-dev)
 fi
 # shellcheck disable=SC2206
 pkgs+=(${FURROW_SYSROOT_EXTRA_PACKAGES:-})
@@ -101,6 +100,7 @@ echo "make-sysroot.sh: building the $deb_arch ($set_name) sysroot in $dir" >&2
 start=$(date +%s)
 # Sources are given explicitly so mmdebstrap never reads them from stdin (CI has none).
 mmdebstrap --quiet --variant=extract --architectures="$deb_arch" \
+  --aptopt='Acquire::Retries "3"' \
   --include="$pkg_list" \
   bookworm "$tmp" \
   "deb $mirror bookworm main" \

@@ -114,19 +114,14 @@ stage_sanitize() {
   run_ctest sanitize "$out/sanitize"
 }
 
-# stage_cross ARCH TOOLCHAIN
+# stage_cross ARCH: scripts/cross-build.sh (sysroot, toolchain, build), then ctest via qemu.
 stage_cross() {
-  local arch="$1" toolchain="$2" set=--core sysroot
-  [ "$has_drivers" -eq 1 ] && set=--full
-  sysroot="$(bash "$src/scripts/make-sysroot.sh" "$arch" "$set" | tail -n1)" || return 1
-  local args=(-DCMAKE_BUILD_TYPE=Release -DCMAKE_TOOLCHAIN_FILE="$src/toolchains/$toolchain"
-              -DCMAKE_SYSROOT="$sysroot" -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)
-  [ "$has_drivers" -eq 1 ] || args+=(-DFURROW_CORE_ONLY=ON)
-  configure_build "cross-$arch" "$out/cross-$arch" "${args[@]}" || return 1
+  local arch="$1"
+  bash "$src/scripts/cross-build.sh" "$arch" --no-test --build-dir "$out/cross-$arch" || return 1
   run_ctest "cross-$arch" "$out/cross-$arch"
 }
-stage_cross-arm64() { stage_cross arm64 aarch64-linux-gnu.cmake; }
-stage_cross-armhf() { stage_cross armhf arm-linux-gnueabihf.cmake; }
+stage_cross-arm64() { stage_cross arm64; }
+stage_cross-armhf() { stage_cross armhf; }
 
 stage_consumer() {
   bash "$src/scripts/check-consumer.sh" "$out/consumer" || return 1
@@ -143,8 +138,18 @@ stage_fuzz() {
   echo "1 0" >"$out/counts/fuzz"
 }
 
+# CPU seconds (user + system) used so far by finished child processes: the honest measure of a
+# stage's cost when other work shares the cores (an idle 2-core machine needs about cpu/2 s
+# for the parallel build parts).
+# Sets cpu_ms. Called directly, not in $(...): `times` must run in this shell.
+cpu_now() {
+  times >"$out/.times"
+  cpu_ms=$(awk 'function ms(t,  m) { m = t; sub(/m.*/, "", m); sub(/^[0-9]+m/, "", t); sub(/s$/, "", t); return int((m * 60 + t) * 1000) }
+       NR == 2 { print ms($1) + ms($2) }' "$out/.times")
+}
+
 # ---- run ---------------------------------------------------------------------------------------
-declare -A result seconds
+declare -A result seconds cpu
 run_start=$(date +%s)
 echo "furrow test.sh: $(nproc) cores, load average $(cut -d' ' -f1-3 /proc/loadavg), build in $out"
 for s in "${all_stages[@]}"; do
@@ -153,9 +158,11 @@ for s in "${all_stages[@]}"; do
   echo
   echo "================ stage $s ($(date -u +%H:%M:%S) UTC) ================"
   t0=$(date +%s)
+  cpu_now; c0=$cpu_ms
   ( set -o pipefail; "stage_$s" ) 2>&1 | tee "$out/logs/$s.log"
   rc=${PIPESTATUS[0]}
   seconds[$s]=$(( $(date +%s) - t0 ))
+  cpu_now; cpu[$s]=$(( (cpu_ms - c0) / 1000 ))
   if [ "$rc" -eq 0 ]; then
     result[$s]="PASS"
     [ -f "$out/counts/$s.skipped" ] && result[$s]="SKIP"
@@ -164,16 +171,17 @@ for s in "${all_stages[@]}"; do
     # Failed before any test ran (or outside ctest): one failure for the stage.
     [ -f "$out/counts/$s" ] || echo "0 1" >"$out/counts/$s"
   fi
-  echo "---------------- stage $s: ${result[$s]} in ${seconds[$s]} s ----------------"
+  echo "---------------- stage $s: ${result[$s]} in ${seconds[$s]} s (${cpu[$s]} CPU s) ----------------"
 done
 
 total_passed=0
 total_failed=0
 status=0
+cpu_now
 {
   echo
   echo "================ summary ================"
-  printf '%-12s %-6s %7s %7s %8s\n' stage result passed failed seconds
+  printf '%-12s %-6s %7s %7s %8s %8s\n' stage result passed failed wall_s cpu_s
   for s in "${all_stages[@]}"; do
     if [ "${result[$s]}" = "-" ]; then
       printf '%-12s %s\n' "$s" "not run (deselected)"
@@ -185,10 +193,10 @@ status=0
       total_passed=$((total_passed + p))
       total_failed=$((total_failed + f))
     fi
-    printf '%-12s %-6s %7s %7s %8s\n' "$s" "${result[$s]}" "$p" "$f" "${seconds[$s]}"
+    printf '%-12s %-6s %7s %7s %8s %8s\n' "$s" "${result[$s]}" "$p" "$f" "${seconds[$s]}" "${cpu[$s]}"
     [ "${result[$s]}" = "FAIL" ] && status=1
   done
-  echo "total time: $(( $(date +%s) - run_start )) s; logs in $out/logs"
+  echo "total: $(( $(date +%s) - run_start )) s wall, $(( cpu_ms / 1000 )) s CPU; load average now $(cut -d' ' -f1-3 /proc/loadavg); logs in $out/logs"
   if [ "$status" -eq 0 ] && [ "$total_passed" -eq 0 ]; then
     echo "no test ran"
     status=1

@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# Cross-compiles furrow for a 64- or 32-bit ARM Linux target and runs its tests under qemu-user.
+#
+#   scripts/cross-build.sh ARCH [--full] [--no-test] [--build-dir DIR] [--cpu CPU] [-- CMAKE_ARGS...]
+#
+#   ARCH         arm64 (aarch64: Raspberry Pi 4/5 with a 64-bit OS, Jetson) or armhf (32-bit ARMv7)
+#   (default)    the core tests, plus the drivers and their tests once drivers/ exists
+#                (what CI's cross stages build); benchmarks and the runtime are left out
+#   --full       also the runtime (OpenCV & co) and its tools and tests; builds and runs the
+#                sysroot probe (toolchains/probe) first
+#   --no-test    build only, do not run ctest through the emulator
+#   --build-dir  default <repo>/build-cross-ARCH (with --full: build-cross-ARCH-full)
+#   --cpu CPU    tune for a core, e.g. cortex-a72 (Pi 4), cortex-a76 (Pi 5), cortex-a78ae (Jetson
+#                Orin); sets FURROW_TARGET_CPU (-mcpu=CPU)
+#   CMAKE_ARGS   passed to furrow's configure, e.g. -DCMAKE_BUILD_TYPE=RelWithDebInfo
+#
+# The sysroot comes from scripts/make-sysroot.sh (cached in ${FURROW_SYSROOT_CACHE:-
+# /var/cache/furrow-sysroots}); FURROW_SYSROOT=DIR uses an existing one instead (e.g. a copy of
+# the target's own root file system). Needs g++-<triple>, qemu-user and mmdebstrap
+# (scripts/install-deps.sh --cross).
+set -euo pipefail
+src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+jobs="${FURROW_JOBS:-$(nproc 2>/dev/null || echo 2)}"
+
+usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+arch="" full=0 run_tests=1 build="" cpu="" extra=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --full) full=1 ;;
+    --no-test) run_tests=0 ;;
+    --build-dir) shift; build="${1:?--build-dir needs a directory}" ;;
+    --cpu) shift; cpu="${1:?--cpu needs a CPU name}" ;;
+    --) shift; extra=("$@"); break ;;
+    -h|--help) usage ;;
+    -*) echo "cross-build.sh: unknown option '$1'" >&2; usage ;;
+    *) [ -z "$arch" ] || usage; arch="$1" ;;
+  esac
+  shift
+done
+case "$arch" in
+  arm64|aarch64) arch=arm64; toolchain="$src/toolchains/aarch64-linux-gnu.cmake" ;;
+  armhf|arm)     arch=armhf; toolchain="$src/toolchains/arm-linux-gnueabihf.cmake" ;;
+  *) usage ;;
+esac
+[ -n "$build" ] || build="$src/build-cross-$arch$([ "$full" -eq 1 ] && echo -full)"
+
+has_drivers=0
+[ -f "$src/drivers/CMakeLists.txt" ] && has_drivers=1
+if [ -n "${FURROW_SYSROOT:-}" ]; then
+  sysroot="$FURROW_SYSROOT"
+else
+  set_name=--core
+  { [ "$full" -eq 1 ] || [ "$has_drivers" -eq 1 ]; } && set_name=--full
+  sysroot="$(bash "$src/scripts/make-sysroot.sh" "$arch" "$set_name" | tail -n1)"
+fi
+echo "cross-build.sh: $arch, sysroot $sysroot, build in $build"
+
+generator=(-G Ninja)
+command -v ninja >/dev/null 2>&1 || generator=()
+common=(-DCMAKE_TOOLCHAIN_FILE="$toolchain" -DCMAKE_SYSROOT="$sysroot")
+[ -n "$cpu" ] && common+=(-DFURROW_TARGET_CPU="$cpu")
+
+if [ "$full" -eq 1 ]; then
+  echo "== sysroot probe (OpenCV, GeographicLib, libgpiod, yaml-cpp, cairo)"
+  cmake -S "$src/toolchains/probe" -B "$build/probe" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release "${common[@]}"
+  cmake --build "$build/probe" -j "$jobs"
+  if [ "$run_tests" -eq 1 ]; then
+    ctest --test-dir "$build/probe" -V --no-tests=error
+  fi
+fi
+
+args=(-DCMAKE_BUILD_TYPE=Release -DFURROW_BUILD_BENCH=OFF)
+if [ "$full" -eq 1 ]; then
+  args+=(-DFURROW_BUILD_RUNTIME=ON -DFURROW_BUILD_DRIVERS=ON)
+elif [ "$has_drivers" -eq 1 ]; then
+  args+=(-DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_DRIVERS=ON)
+else
+  args+=(-DFURROW_CORE_ONLY=ON)
+fi
+echo "== furrow"
+cmake -S "$src" -B "$build" "${generator[@]}" "${args[@]}" "${common[@]}" "${extra[@]}"
+cmake --build "$build" -j "$jobs"
+if [ "$run_tests" -eq 1 ]; then
+  ctest --test-dir "$build" --output-on-failure --no-tests=error -j "$jobs"
+fi
