@@ -39,6 +39,7 @@ void StreamLexer::reset() {
 
 void StreamLexer::lose() {
   ++stats_.resyncs;
+  hunting_garbage_ = true;  // the garbage that follows belongs to this resync
   state_ = State::kHunt;
   n_ = 0;
 }
@@ -105,8 +106,7 @@ std::optional<Frame> StreamLexer::feed(std::uint8_t byte) {
       }
       if (n_ >= kMaxNmeaChars) {
         ++stats_.oversize;
-        lose();
-        hunting_garbage_ = true;  // the rest of this line is garbage; it was counted once
+        lose();  // the rest of this line is garbage, counted with this resync
         return std::nullopt;
       }
       buf_[n_++] = byte;
@@ -155,6 +155,7 @@ std::optional<Frame> StreamLexer::feed(std::uint8_t byte) {
       if (a != ck_a_ || b != ck_b_) {
         ++stats_.ubx_checksum_failures;
         ++stats_.resyncs;
+        hunting_garbage_ = true;
         return std::nullopt;
       }
       buf_[6 + len] = ck_a_;
