@@ -4,7 +4,8 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d cali
 find_package(yaml-cpp REQUIRED)
 
 add_library(furrow_slam STATIC
-  src/asl_dataset.cpp)
+  src/asl_dataset.cpp
+  src/config.cpp)
 add_library(furrow::slam ALIAS furrow_slam)
 target_include_directories(furrow_slam PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(furrow_slam PUBLIC furrow::core ${OpenCV_LIBS} PRIVATE yaml-cpp)

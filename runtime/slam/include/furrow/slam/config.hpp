@@ -1,0 +1,98 @@
+#pragma once
+/// @file
+/// The sensor-rig configuration of the SLAM: one YAML file per rig in `configs/`.
+///
+/// Keys follow ORB-SLAM3's settings files where they mean the same thing, so a user can bring
+/// an existing calibration; furrow's own keys are grouped under `GNSS.`, `LocalBA.`, `Tracking.`.
+/// Every key is validated: an unknown key, a missing required key, a value of the wrong type,
+/// or a value outside its physically plausible range (a sign of wrong units) is an
+/// `furrow::InvalidInput` naming the file, the key and its line.
+///
+/// | key | unit | default | meaning |
+/// |---|---|---|---|
+/// | `Camera.type` | – | PinHole | only `PinHole` (rectified or radial-tangential) |
+/// | `Camera1.fx/fy/cx/cy` | px | required | left camera intrinsics (rectified if no distortion) |
+/// | `Camera1.k1/k2/p1/p2[/k3]` | – | 0 | left radial-tangential distortion |
+/// | `Camera2.fx/.../p2` | px, – | = Camera1 | right camera (unrectified rigs) |
+/// | `Camera.width/height` | px | required | image size |
+/// | `Camera.fps` | Hz | required | frame rate |
+/// | `Camera.RGB` | – | 0 | ignored (images are converted to grey) |
+/// | `Stereo.b` | m | required unless `Camera.bf` | baseline |
+/// | `Camera.bf` | px·m | – | fx·baseline (ORB-SLAM2 style), alternative to `Stereo.b` |
+/// | `Stereo.ThDepth` | baselines | 40 | close/far point threshold (ORB-SLAM) |
+/// | `Stereo.T_c1_c2` | m | – | right camera → left camera (unrectified rigs) |
+/// | `IMU.T_b_c1` | m | required | left camera → body (IMU), 4x4 row-major |
+/// | `IMU.NoiseGyro` | rad/s/√Hz | required | gyro white-noise density |
+/// | `IMU.NoiseAcc` | m/s²/√Hz | required | accel white-noise density |
+/// | `IMU.GyroWalk` | rad/s²/√Hz | required | gyro bias random walk |
+/// | `IMU.AccWalk` | m/s³/√Hz | required | accel bias random walk |
+/// | `IMU.Frequency` | Hz | required | IMU rate |
+/// | `IMU.Gravity` | m/s² | 9.81 | gravity magnitude |
+/// | `IMU.InsertKFsWhenLost` | – | 1 | ignored (ORB-SLAM3 compatibility) |
+/// | `ORBextractor.nFeatures` | – | 1200 | features per image |
+/// | `ORBextractor.scaleFactor` | – | 1.2 | pyramid scale |
+/// | `ORBextractor.nLevels` | – | 8 | pyramid levels |
+/// | `ORBextractor.iniThFAST` / `minThFAST` | – | 20 / 7 | FAST thresholds |
+/// | `GNSS.lever_arm_m` | m | [0,0,0] | antenna position t_BA in the body frame |
+/// | `GNSS.origin_lat_deg/lon_deg/h_m` | deg, m | – | geodetic origin (generated sequences) |
+/// | `GNSS.rate_hz` | Hz | 0 | nominal fix rate (informative) |
+/// | `GNSS.sigma_m` | m | 0 | nominal receiver σ per axis (informative) |
+/// | `LocalBA.window` | keyframes | 10 | keyframes optimised in the local inertial BA |
+/// | `LocalBA.iterations` | – | 10 | LM iterations of the local BA |
+/// | `Viewer.*`, `File.version`, `System.*` | – | – | accepted and ignored (ORB-SLAM3 files) |
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "furrow/imu/imu_sample.hpp"
+#include "furrow/lie/se3.hpp"
+
+namespace furrow::slam {
+
+/// Pinhole intrinsics with optional radial-tangential distortion.
+struct PinholeCamera {
+  double fx = 0, fy = 0, cx = 0, cy = 0;   ///< [px]
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;  ///< radial-tangential coefficients
+  bool hasDistortion() const { return k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0 || k3 != 0; }
+};
+
+struct OrbParams {
+  int n_features = 1200;
+  double scale_factor = 1.2;
+  int n_levels = 8;
+  int ini_th_fast = 20;
+  int min_th_fast = 7;
+};
+
+struct RigConfig {
+  std::filesystem::path source;          ///< the file this was read from
+  // Cameras
+  PinholeCamera left, right;
+  int width = 0, height = 0;             ///< [px]
+  double fps = 0;                        ///< [Hz]
+  double baseline_m = 0;                 ///< [m]
+  double th_depth_baselines = 40;        ///< close/far threshold [baselines]
+  std::optional<SE3d> T_c1_c2;           ///< right → left camera, unrectified rigs [m]
+  SE3d T_B_C;                            ///< left camera → body (IMU) [m]
+  bool rectified() const { return !left.hasDistortion() && !right.hasDistortion() && !T_c1_c2; }
+  // IMU
+  imu::ImuNoise<double> imu_noise;
+  double imu_rate_hz = 0;                ///< [Hz]
+  double gravity_mps2 = 9.81;            ///< [m/s²]
+  // Features
+  OrbParams orb;
+  // GNSS
+  Vec3<double> lever_arm_m = Vec3<double>::Zero();  ///< t_BA [m]
+  std::optional<Vec3<double>> gnss_origin_lla;      ///< lat [deg], lon [deg], h [m]
+  double gnss_rate_hz = 0;
+  double gnss_sigma_m = 0;
+  // Local mapping
+  int local_ba_window = 10;
+  int local_ba_iterations = 10;
+};
+
+/// Reads and validates a rig YAML file (see the key table above).
+RigConfig loadRigConfig(const std::filesystem::path& file);
+
+}  // namespace furrow::slam

@@ -1,0 +1,83 @@
+// Rig configuration: the shipped configs load; every kind of bad key is an error naming it.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include "furrow/common/error.hpp"
+#include "furrow/slam/config.hpp"
+
+namespace fs = std::filesystem;
+using namespace furrow;
+
+namespace {
+const fs::path kConfigs = fs::path(FURROW_SOURCE_DIR) / "configs";
+
+std::string readAll(const fs::path& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+// Writes the Rosario config with `from` replaced by `to` and returns its path.
+fs::path variant(const std::string& tag, const std::string& from, const std::string& to) {
+  std::string text = readAll(kConfigs / "rosario.yaml");
+  const auto pos = text.find(from);
+  REQUIRE(pos != std::string::npos);
+  text.replace(pos, from.size(), to);
+  const fs::path out = fs::temp_directory_path() / ("furrow_cfg_" + tag + ".yaml");
+  std::ofstream(out) << text;
+  return out;
+}
+}  // namespace
+
+TEST_CASE("shipped rig configs load with the documented values", "[config]") {
+  const auto r = slam::loadRigConfig(kConfigs / "rosario.yaml");
+  CHECK(r.width == 672);
+  CHECK(r.height == 376);
+  CHECK(r.left.fx == 347.6564);
+  CHECK(r.baseline_m * r.left.fx == Approx(41.2733));
+  CHECK(r.rectified());
+  CHECK(r.T_B_C.rotationMatrix()(0, 1) == Approx(-0.99390817).epsilon(1e-6));
+  CHECK(r.T_B_C.translation().z() == Approx(0.02651249));
+  CHECK(r.imu_rate_hz == 142);
+  CHECK(r.lever_arm_m.x() == Approx(0.22183));
+  CHECK(r.orb.n_features == 1200);
+
+  const auto e = slam::loadRigConfig(kConfigs / "euroc.yaml");
+  CHECK_FALSE(e.rectified());
+  REQUIRE(e.T_c1_c2.has_value());
+  CHECK(e.T_c1_c2->translation().x() == Approx(0.110074).margin(1e-5));
+  CHECK(e.right.fx == 457.587);
+  CHECK(e.left.k1 == Approx(-0.28340811));
+}
+
+TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
+  CHECK_THROWS_WITH(slam::loadRigConfig("/nonexistent.yaml"), Catch::Contains("cannot open"));
+  // unknown key
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("unknown", "Camera.fps: 15", "Camera.fps: 15\nCamera.fsp: 15")),
+                    Catch::Contains("'Camera.fsp'") && Catch::Contains("unknown key") && Catch::Contains(".yaml:"));
+  // wrong type
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("type", "Camera.fps: 15", "Camera.fps: fast")),
+                    Catch::Contains("'Camera.fps'") && Catch::Contains("number"));
+  // missing required key
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("missing", "IMU.NoiseGyro: 2.9e-4\n", "")),
+                    Catch::Contains("IMU.NoiseGyro"));
+  // wrong units: baseline in millimetres, IMU rate in kHz, gyro noise in deg
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("mm", "Camera.bf: 41.2733", "Stereo.b: 118.7")),
+                    Catch::Contains("Stereo.b") && Catch::Contains("units"));
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("khz", "IMU.Frequency: 142", "IMU.Frequency: 0.142")),
+                    Catch::Contains("IMU.Frequency"));
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("deg", "IMU.NoiseGyro: 2.9e-4", "IMU.NoiseGyro: 0.9")),
+                    Catch::Contains("IMU.NoiseGyro"));
+  // not a rotation
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("rot", "0.00947144, -0.99390817", "0.5, -0.99390817")),
+                    Catch::Contains("IMU.T_b_c1") && Catch::Contains("rotation"));
+  // NaN
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("nan", "Camera1.cx: 339.3758", "Camera1.cx: .nan")),
+                    Catch::Contains("Camera1.cx"));
+  // duplicate key
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("dup", "Camera.fps: 15", "Camera.fps: 15\nCamera.fps: 15")),
+                    Catch::Contains("twice"));
+  // malformed YAML
+  CHECK_THROWS_AS(slam::loadRigConfig(variant("yaml", "Camera.fps: 15", "Camera.fps: [15")), InvalidInput);
+}
