@@ -150,6 +150,27 @@ TEMPLATE_TEST_CASE("GNSS residual vanishes on a noise-free trajectory", "[gnss]"
     const SO3<T> wrong = R_A0_W.plus(Vec3<T>(T(0), T(0), T(0.01)));
     if (i > 2) CHECK(GnssPositionAlignment<T>(z, lever, T_W_B0)(X, wrong).norm() > T(0.005) * z.norm());
   }
+  // The antenna-origin form is the same factor.
+  {
+    const SE3<T> X = pose(7);
+    const Vec3<T> z = R_A0_W * Vec3<T>(X * lever - p_W_A0) + Vec3<T>(T(0.1), T(-0.2), T(0.3));
+    Mat<T, 3, 6> J1, J2;
+    Mat3<T> Ja1, Ja2;
+    const auto f1 = GnssPosition<T>::withAntennaOrigin(z, lever, p_W_A0, R_A0_W);
+    const GnssPosition<T> f2(z, lever, T_W_B0, R_A0_W);
+    CHECK(f1.antennaOrigin() == f2.antennaOrigin());
+    CHECK(f1(X, &J1) == f2(X, &J2));
+    CHECK(J1 == J2);
+    const auto g1 = GnssPositionAlignment<T>::withAntennaOrigin(z, lever, p_W_A0);
+    const GnssPositionAlignment<T> g2(z, lever, T_W_B0);
+    CHECK(g1(X, R_A0_W, &J1, &Ja1) == g2(X, R_A0_W, &J2, &Ja2));
+    CHECK(Ja1 == Ja2);
+    const T nan = std::numeric_limits<T>::quiet_NaN();
+    CHECK_THROWS_AS(GnssPosition<T>::withAntennaOrigin(z, lever, Vec3<T>(nan, T(0), T(0)), R_A0_W), InvalidInput);
+    CHECK_THROWS_AS(GnssPositionAlignment<T>::withAntennaOrigin(Vec3<T>(nan, T(0), T(0)), lever, p_W_A0),
+                    InvalidInput);
+    CHECK_THROWS_AS(GnssPositionBias<T>::withAntennaOrigin(z, Vec3<T>(T(0), nan, T(0)), p_W_A0, R_A0_W), InvalidInput);
+  }
   // At the origin pose the antenna displacement is zero and so is the alignment Jacobian.
   Mat3<T> Ja;
   GnssPositionAlignment<T>(Vec3<T>::Zero(), lever, T_W_B0)(T_W_B0, R_A0_W, nullptr, &Ja);

@@ -13,6 +13,9 @@
 /// - b: an optional slowly varying GNSS position bias in A0 [m] (b = 0 in the paper; the
 ///   bias variant is for receiver faults / multipath episodes).
 ///
+/// `withAntennaOrigin` builds the same factor from p_W_A0 directly (e.g. the translation of an
+/// estimated T_W_A0) when the origin is not the antenna at a keyframe pose.
+///
 /// Residual order is observed - predicted, unwhitened (the solver applies the fix covariance).
 ///
 /// **Jacobians** for the ⊕ of se3.hpp (`R Exp(δφ), t + R δt`), `R_A0_W ⊕ δ = R_A0_W Exp(δ)`
@@ -111,6 +114,23 @@ class GnssPositionFactor {
     init(T_W_B0);
   }
 
+  /// The same factor from the antenna origin p_W_A0 [m] in W instead of the body pose T_W_B0
+  /// (e.g. t_W_A0 of an Umeyama alignment T_W_A0, gnss/alignment.hpp); constant alignment.
+  static GnssPositionFactor withAntennaOrigin(const Vec3<T>& z_A0_m, const Vec3<T>& t_B_A_m, const Vec3<T>& p_W_A0_m,
+                                              const SO3<T>& R_A0_W)
+    requires(!kAlign)
+  {
+    if (!gnss_detail::validRotation(R_A0_W))
+      throw InvalidInput("GnssPosition: R_A0_W is not finite (or has a zero quaternion)");
+    return GnssPositionFactor(z_A0_m, t_B_A_m, p_W_A0_m, R_A0_W.matrix(), OriginTag{});
+  }
+  /// Antenna-origin form with the alignment R_A0_W estimated (parameter block 1).
+  static GnssPositionFactor withAntennaOrigin(const Vec3<T>& z_A0_m, const Vec3<T>& t_B_A_m, const Vec3<T>& p_W_A0_m)
+    requires(kAlign)
+  {
+    return GnssPositionFactor(z_A0_m, t_B_A_m, p_W_A0_m, Mat3<T>::Identity(), OriginTag{});
+  }
+
   /// Typed API, (a): r(T_W_Bi) with the constant R_A0_W.
   Residual operator()(const SE3<T>& T_W_Bi, PoseJacobian* d_r_d_pose = nullptr) const
     requires(!kAlign && !kBias)
@@ -176,9 +196,18 @@ class GnssPositionFactor {
   const Mat3<T>& alignment() const { return R_A0_W_; }
 
  private:
-  void init(const SE3<T>& T_W_B0) {
+  struct OriginTag {};
+  GnssPositionFactor(const Vec3<T>& z, const Vec3<T>& t_B_A, const Vec3<T>& p_W_A0, const Mat3<T>& R_A0_W, OriginTag)
+      : z_(z), t_B_A_(t_B_A), R_A0_W_(R_A0_W), p_W_A0_(p_W_A0) {
+    checkMeasurement();
+    if (!p_W_A0_.allFinite()) throw InvalidInput("GnssPosition: antenna origin p_W_A0 is not finite");
+  }
+  void checkMeasurement() const {
     if (!z_.allFinite()) throw InvalidInput("GnssPosition: fix z_A0 is not finite");
     if (!t_B_A_.allFinite()) throw InvalidInput("GnssPosition: lever arm t_B_A is not finite");
+  }
+  void init(const SE3<T>& T_W_B0) {
+    checkMeasurement();
     if (!gnss_detail::finitePose(T_W_B0)) throw InvalidInput("GnssPosition: origin pose T_W_B0 is not finite");
     p_W_A0_ = T_W_B0 * t_B_A_;
   }

@@ -59,14 +59,19 @@ bool reproject(const camera::StereoPinhole<T>& cam, const Mat3<T>& R_C_B, const 
   const Vec3<T> p_B = R_W_B.transpose() * (p_W - T_W_B.translation());
   const Vec3<T> p_C = R_C_B * p_B + t_C_B;
   if (!p_C.allFinite() || !(p_C.z() > cam.min_depth_m())) return false;
-  const bool jac = d_r_d_pose != nullptr || d_r_d_point != nullptr;
-  Mat<T, N, 3> P;  // d proj / d p_C
-  if constexpr (N == 3) {
-    r = obs - cam.project(p_C, jac ? &P : nullptr);
-  } else {
-    r = obs - cam.projectLeft(p_C, jac ? &P : nullptr);
+  const auto project = [&](Mat<T, N, 3>* P) {
+    if constexpr (N == 3) {
+      return cam.project(p_C, P);
+    } else {
+      return cam.projectLeft(p_C, P);
+    }
+  };
+  if (d_r_d_pose == nullptr && d_r_d_point == nullptr) {
+    r = obs - project(nullptr);
+    return true;
   }
-  if (!jac) return true;
+  Mat<T, N, 3> P;  // d proj / d p_C
+  r = obs - project(&P);
   const Mat<T, N, 3> A = P * R_C_B;
   if (d_r_d_pose) {
     // -A [p_B]×: row i is -(a_i × p_B)ᵀ since aᵀ [p]× = (a × p)ᵀ.
