@@ -8,7 +8,8 @@ set(FURROW_DRIVERS_PARSER_SOURCES
   src/gnss/stream_lexer.cpp
   src/gnss/nmea.cpp
   src/gnss/ubx.cpp
-  src/gnss/epoch_assembler.cpp)
+  src/gnss/epoch_assembler.cpp
+  src/gnss/solution_json.cpp)
 
 # The pure layer on its own (also what the fuzzers link).
 add_library(furrow_drivers_parsers STATIC ${FURROW_DRIVERS_PARSER_SOURCES})
