@@ -20,6 +20,8 @@ pkgs=(
   libceres-dev libbenchmark-dev
   # plots (SVG and PNG from one drawing code) and YAML configs with line numbers in errors
   libcairo2-dev libyaml-cpp-dev
+  # real stereo images with ground-truth disparity (aloe) used by the stereo-matching tests
+  opencv-doc
   # ROS1 bag I/O for the Rosario dataset's format
   librosbag-storage-dev libsensor-msgs-dev librcpputils-dev libament-index-cpp-dev
   # fuzzing (libFuzzer) and the gpsd tools used to validate furrow's NMEA output

@@ -5,7 +5,9 @@ find_package(yaml-cpp REQUIRED)
 
 add_library(furrow_slam STATIC
   src/asl_dataset.cpp
-  src/config.cpp)
+  src/config.cpp
+  src/orb_extractor.cpp
+  src/stereo_matcher.cpp)
 add_library(furrow::slam ALIAS furrow_slam)
 target_include_directories(furrow_slam PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(furrow_slam PUBLIC furrow::core ${OpenCV_LIBS} PRIVATE yaml-cpp)
