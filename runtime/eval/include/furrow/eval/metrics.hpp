@@ -1,0 +1,107 @@
+#pragma once
+/// @file
+/// Trajectory error metrics, computed the way the reference tool evo (M. Grupp,
+/// github.com/MichaelGrupp/evo) does, so numbers can be compared across tools:
+///
+/// - association by time stamp: for each stamp of the shorter trajectory, the nearest stamp of
+///   the longer one (after adding `offset_s` to the estimate's stamps), kept when within `max_dt_s`;
+/// - alignment of the estimate onto the reference: SE(3) / Sim(3) Umeyama on the positions,
+///   4-DoF position+yaw (z up), first-pose (origin), or none;
+/// - APE: per pose ||t_est - t_ref|| (translation) or the angle of R_refᵀ R_est (rotation);
+/// - RPE: E_ij = (Q_i⁻¹ Q_j)⁻¹ (P_i⁻¹ P_j) for consecutive pairs chosen on the estimate by
+///   index step (frames) or accumulated path length (metres); translation norm or angle of E_ij
+///   (inverses by transposing the rotation block, as evo's se3_inverse);
+/// - statistics: rmse, mean, median, std (population), min, max, sse.
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "furrow/eval/trajectory.hpp"
+
+namespace furrow::eval {
+
+enum class AlignMode { kSe3, kSim3, kPosYaw, kOrigin, kNone };
+AlignMode parseAlignMode(const std::string& s);  ///< se3 sim3 posyaw origin none
+const char* toString(AlignMode m);
+
+enum class Relation { kTranslation, kRotationDeg };
+Relation parseRelation(const std::string& s);  ///< trans | rot (degrees)
+const char* toString(Relation r);
+
+enum class DeltaUnit { kFrames, kMeters };
+DeltaUnit parseDeltaUnit(const std::string& s);  ///< frames | m
+
+struct ErrorStats {
+  double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0, sse = 0;
+  std::size_t n = 0;
+};
+/// Statistics of an error vector (throws InvalidInput when empty).
+ErrorStats computeStats(const std::vector<double>& e);
+
+/// Index pairs (ref, est) of associated poses.
+struct Matches {
+  std::vector<std::size_t> ref, est;
+  std::size_t size() const { return ref.size(); }
+};
+/// Associate by time stamp (see the file comment). Without stamps on either side, poses are
+/// matched by index and the sizes must agree. Throws InvalidInput when nothing matches.
+Matches associate(const Trajectory& ref, const Trajectory& est, double max_dt_s, double offset_s = 0.0);
+
+/// The transform applied to the estimate: p_aligned = scale · R · p + t, R_aligned = R · R_est.
+struct AlignInfo {
+  AlignMode mode = AlignMode::kNone;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  double scale = 1.0;
+  double rms_m = 0.0;  ///< position residual RMS on the pairs used [m]
+  std::size_t n_used = 0;
+};
+
+/// Align `est` onto `ref` (already associated: same size, pose i ↔ pose i) in place, using the
+/// first `n_first` poses (all when 0). Throws InvalidInput on degenerate geometry.
+AlignInfo alignTrajectory(const Trajectory& ref, Trajectory& est, AlignMode mode, std::size_t n_first = 0);
+
+struct ApeOptions {
+  AlignMode align = AlignMode::kSe3;
+  Relation relation = Relation::kTranslation;
+  double max_dt_s = 0.01;
+  double offset_s = 0.0;
+  std::size_t n_align = 0;  ///< align on the first N associated poses only (0 = all)
+};
+
+struct ApeResult {
+  std::vector<double> t_s;      ///< reference stamps of the associated poses [s]
+  std::vector<double> error;    ///< per pose [m] or [deg]
+  ErrorStats stats;
+  AlignInfo align;
+  Trajectory ref, est;          ///< associated ref and aligned est (for plots/exports)
+};
+ApeResult computeApe(const Trajectory& ref, const Trajectory& est, const ApeOptions& opt);
+
+struct RpeOptions {
+  double delta = 1.0;
+  DeltaUnit unit = DeltaUnit::kFrames;
+  Relation relation = Relation::kTranslation;
+  AlignMode align = AlignMode::kNone;
+  double max_dt_s = 0.01;
+  double offset_s = 0.0;
+  bool all_pairs = false;  ///< frames only: every i with i + delta in range, not consecutive blocks
+};
+
+struct RpeResult {
+  std::vector<std::pair<std::size_t, std::size_t>> pairs;  ///< indices into the associated poses
+  std::vector<double> t_s;    ///< reference stamp of the second pose of each pair [s]
+  std::vector<double> error;
+  ErrorStats stats;
+  AlignInfo align;
+};
+RpeResult computeRpe(const Trajectory& ref, const Trajectory& est, const RpeOptions& opt);
+
+/// Consecutive pairs as evo picks them: by index step, or where the path length accumulated
+/// along `poses` since the previous pick reaches `delta` metres (the first pick is the first
+/// such pose, not pose 0).
+std::vector<std::pair<std::size_t, std::size_t>> selectPairs(const std::vector<Eigen::Matrix4d>& poses,
+                                                            double delta, DeltaUnit unit, bool all_pairs);
+
+}  // namespace furrow::eval

@@ -1,0 +1,193 @@
+// The furrow-eval command line through runCli (what the executable runs): ape/rpe text and JSON
+// on the real KITTI data, plots (SVG + PNG written), the paper-style table, GeoJSON/KML export,
+// help and error exit codes.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "furrow/eval/cli.hpp"
+#include "furrow/eval/export.hpp"
+#include "furrow/gnss/enu.hpp"
+
+using namespace furrow::eval;
+
+namespace {
+
+const std::string kEvo = std::string(FURROW_SHARED_DATA_DIR) + "/evo/";
+
+struct Run {
+  int code;
+  std::string out, err;
+};
+Run run(const std::vector<std::string>& args) {
+  std::ostringstream o, e;
+  const int c = runCli(args, o, e);
+  return {c, o.str(), e.str()};
+}
+
+std::filesystem::path tmpDir() {
+  const auto d = std::filesystem::temp_directory_path() / "furrow_test_eval_cli";
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+std::string write(const std::string& name, const std::string& text) {
+  const std::string p = (tmpDir() / name).string();
+  std::ofstream(p) << text;
+  return p;
+}
+
+std::string slurp(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+double jsonNumber(const std::string& json, const std::string& key) {
+  const std::regex re("\"" + key + "\":([-+0-9.eE]+)");
+  std::smatch m;
+  REQUIRE(std::regex_search(json, m, re));
+  return std::stod(m[1].str());
+}
+
+}  // namespace
+
+TEST_CASE("furrow-eval ape and rpe on KITTI 00 match evo", "[eval][cli]") {
+  const Run a = run({"ape", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--ref-format",
+                     "kitti", "--est-format", "kitti", "--align", "se3", "--json"});
+  REQUIRE(a.code == 0);
+  CHECK(a.err.empty());
+  CHECK(std::count(a.out.begin(), a.out.end(), '\n') == 1);  // one JSON object, one line
+  CHECK(jsonNumber(a.out, "rmse") == Approx(1.3034497145650266).epsilon(1e-6));
+  CHECK(jsonNumber(a.out, "median") == Approx(1.065624769555848).epsilon(1e-6));
+  CHECK(jsonNumber(a.out, "sse") == Approx(7715.073440292808).epsilon(1e-6));
+  CHECK(jsonNumber(a.out, "pairs") == 4541);
+
+  const Run r = run({"rpe", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--delta", "10",
+                     "--delta-unit", "m", "--json"});
+  REQUIRE(r.code == 0);
+  CHECK(jsonNumber(r.out, "rmse") == Approx(0.22626134329310163).epsilon(1e-6));
+  CHECK(jsonNumber(r.out, "max") == Approx(1.2722090778658726).epsilon(1e-6));
+  CHECK(jsonNumber(r.out, "std") == Approx(0.1504238127053164).epsilon(1e-6));
+
+  // Text output: the evo-style table.
+  const Run t = run({"ape", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt"});
+  REQUIRE(t.code == 0);
+  CHECK(t.out.find("SE(3) Umeyama alignment") != std::string::npos);
+  CHECK(t.out.find("rmse  1.303450") != std::string::npos);
+  CHECK(t.out.find("pairs  4541") != std::string::npos);
+}
+
+TEST_CASE("furrow-eval plots write SVG and PNG", "[eval][cli][plot]") {
+  const std::string prefix = (tmpDir() / "kitti").string();
+  for (const char* ext : {"_traj.svg", "_traj.png", "_error.svg", "_error.png"}) std::filesystem::remove(prefix + ext);
+  const Run a = run({"ape", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--plot", prefix,
+                     "--json"});
+  REQUIRE(a.code == 0);
+  for (const char* ext : {"_traj.svg", "_error.svg"}) {
+    const std::string svg = slurp(prefix + ext);
+    CHECK(svg.find("<svg") != std::string::npos);
+    CHECK(svg.size() > 10000);
+  }
+  for (const char* ext : {"_traj.png", "_error.png"}) {
+    const std::string png = slurp(prefix + ext);
+    REQUIRE(png.size() > 1000);
+    CHECK(png.substr(1, 3) == "PNG");
+  }
+  // Several estimates in one top view.
+  const std::string multi = (tmpDir() / "multi").string();
+  const Run p = run({"plot", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--est",
+                     kEvo + "KITTI_00_ORB.txt", "--label", "ORB-SLAM2 se3", "--label", "ORB-SLAM2 again", "--out", multi,
+                     "--title", "KITTI 00"});
+  REQUIRE(p.code == 0);
+  CHECK(p.out.find(multi + ".svg") != std::string::npos);
+  CHECK(std::filesystem::file_size(multi + ".png") > 1000);
+  CHECK(slurp(multi + ".svg").find("<svg") != std::string::npos);
+  CHECK(run({"plot", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--label", "a", "--label",
+             "b", "--out", multi})
+            .code == kExitUsage);
+}
+
+TEST_CASE("furrow-eval table: mean (std), best in bold, change against a baseline", "[eval][cli][table]") {
+  const std::string csv = write("runs.csv",
+                                "method,sequence,ate_m\n"
+                                "ORB-SLAM3,seq01,0.40\n"
+                                "ORB-SLAM3,seq01,0.60\n"
+                                "GNSS-SI,seq01,0.20\n"
+                                "GNSS-SI,seq01,0.30\n"
+                                "ORB-SLAM3,seq02,1.00\n"
+                                "ORB-SLAM3,seq02,lost\n"
+                                "GNSS-SI,seq02,1.50\n"
+                                "GNSS-SI,seq02,1.50\n");
+  const Run t = run({"table", "--results", csv, "--baseline", "ORB-SLAM3", "--digits", "3"});
+  REQUIRE(t.code == 0);
+  const std::string& md = t.out;
+  CHECK(md.find("| Sequence | ORB-SLAM3 | GNSS-SI | GNSS-SI vs ORB-SLAM3 |") != std::string::npos);
+  // seq01: ORB 0.500 (0.141), GNSS 0.250 (0.071) best, -50 %.
+  CHECK(md.find("| seq01 | 0.500 (0.141) | **0.250 (0.071)** | -50.0 % |") != std::string::npos);
+  // seq02: ORB 1.000 from one good run of two (lost run shown), GNSS 1.500, +50 %.
+  CHECK(md.find("| seq02 | **1.000 (0.000)** [1/2 lost] | 1.500 (0.000) | +50.0 % |") != std::string::npos);
+  CHECK(md.find("| *mean* | **0.750** | 0.875 | +16.7 % |") != std::string::npos);
+  const std::string bad = write("bad.csv", "a,b\n");
+  const Run e = run({"table", "--results", bad});
+  CHECK(e.code == kExitDataError);
+  CHECK(e.err.find(bad + ":1:") != std::string::npos);
+  CHECK(run({"table", "--results", csv, "--baseline", "nobody"}).code == kExitDataError);
+}
+
+TEST_CASE("furrow-eval export to GeoJSON and KML through the ENU anchor", "[eval][cli][export]") {
+  // 3 poses in ENU: origin, 100 m east, 100 m east + 50 m north.
+  const std::string traj = write("enu.tum",
+                                 "0 0 0 0 0 0 0 1\n"
+                                 "1 100 0 0 0 0 0 1\n"
+                                 "2 100 50 0 0 0 0 1\n");
+  const std::string gj = (tmpDir() / "t.geojson").string(), kml = (tmpDir() / "t.kml").string();
+  const Run r = run({"export", "--traj", traj, "--name", "run <1>", "--anchor", "-33.0,-60.65,30", "--geojson", gj,
+                     "--kml", kml});
+  REQUIRE(r.code == 0);
+  const std::string g = slurp(gj);
+  CHECK(g.find("\"type\":\"FeatureCollection\"") != std::string::npos);
+  CHECK(g.find("\"name\":\"run <1>\"") != std::string::npos);
+  CHECK(g.find("[-60.650000000,-33.000000000,30.000]") != std::string::npos);  // lon, lat, h
+  CHECK(g.find("\"path_length_m\":150.000") != std::string::npos);
+  const std::string k = slurp(kml);
+  CHECK(k.find("<name>run &lt;1&gt;</name>") != std::string::npos);
+  CHECK(k.find("-60.650000000,-33.000000000,30.000") != std::string::npos);
+  // The exported east point lies 100 m east of the anchor.
+  const furrow::gnss::LocalEnu enu(parseAnchor("-33.0,-60.65,30"));
+  const std::regex re("\\[(-60\\.64[0-9]+),(-3[23]\\.[0-9]+),([0-9.]+)\\]");
+  std::smatch m;
+  REQUIRE(std::regex_search(g, m, re));
+  const auto p = enu.toEnu(furrow::gnss::Geodetic{std::stod(m[2]), std::stod(m[1]), std::stod(m[3])});
+  CHECK(p.x() == Approx(100.0).margin(1e-3));
+  CHECK(p.y() == Approx(0.0).margin(1e-3));
+  CHECK(run({"export", "--traj", traj, "--anchor", "-33.0,-60.65", "--kml", kml}).code == kExitDataError);
+  CHECK(run({"export", "--traj", traj, "--anchor", "-33.0,-60.65,30"}).code == kExitUsage);
+}
+
+TEST_CASE("furrow-eval help and errors", "[eval][cli]") {
+  const Run h = run({"--help"});
+  CHECK(h.code == 0);
+  for (const char* s : {"ape", "rpe", "plot", "table", "export", "--ref-format", "--align", "--max-dt", "--delta-unit",
+                        "--json"})
+    CHECK(h.out.find(s) != std::string::npos);
+  CHECK(run({}).code == kExitUsage);
+  CHECK(run({"frobnicate"}).code == kExitUsage);
+  const Run unk = run({"ape", "--ref", "a", "--est", "b", "--colour", "red"});
+  CHECK(unk.code == kExitUsage);
+  CHECK(unk.err.find("--colour") != std::string::npos);
+  CHECK(run({"ape", "--ref", "a"}).code == kExitUsage);  // --est missing
+  CHECK(run({"rpe", "--ref", "a", "--est", "b"}).code == kExitUsage);  // --delta missing
+  const Run missing = run({"ape", "--ref", "/nonexistent/gt.txt", "--est", "/nonexistent/est.txt"});
+  CHECK(missing.code == kExitDataError);
+  CHECK(missing.err.find("/nonexistent/gt.txt") != std::string::npos);
+  const Run badalign = run({"ape", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--align",
+                            "affine"});
+  CHECK(badalign.code == kExitDataError);
+  CHECK(badalign.err.find("unknown alignment") != std::string::npos);
+  CHECK(run({"ape", "--ref", "a", "--est", "b", "--max-dt", "abc"}).code == kExitUsage);
+}
