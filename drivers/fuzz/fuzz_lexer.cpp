@@ -22,17 +22,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     (void)toJson(s);
   });
   std::uint64_t frames = 0;
-  for (std::size_t i = 0; i < size; ++i) {
-    if (auto f = lx.feed(data[i])) {
-      ++frames;
-      if (f->kind == FrameKind::kNmea) {
-        if (f->nmea.size() > StreamLexer::kMaxNmeaChars || f->nmea.empty() || f->nmea[0] != '$') std::abort();
-      } else if (f->ubx_payload.size() > StreamLexer::kMaxUbxPayload) {
-        std::abort();
-      }
-      as.add(*f, static_cast<std::int64_t>(i));
+  auto take = [&](const Frame& f, std::size_t i) {
+    ++frames;
+    if (f.kind == FrameKind::kNmea) {
+      if (f.nmea.size() > StreamLexer::kMaxNmeaChars || f.nmea.empty() || f.nmea[0] != '$') std::abort();
+    } else if (f.ubx_payload.size() > StreamLexer::kMaxUbxPayload || f.raw.size() != f.ubx_payload.size() + 8) {
+      std::abort();
     }
-  }
+    as.add(f, static_cast<std::int64_t>(i));
+  };
+  for (std::size_t i = 0; i < size; ++i)
+    if (auto f = lx.feed(data[i])) take(*f, i);
+  while (auto f = lx.drain()) take(*f, size);
   as.flush();
   const auto& st = lx.stats();
   if (st.bytes != size || st.nmea_sentences + st.ubx_frames != frames) std::abort();

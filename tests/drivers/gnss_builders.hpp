@@ -84,11 +84,13 @@ struct Collected {
 };
 inline Collected lexAll(furrow::drivers::gnss::StreamLexer& lx, const std::vector<std::uint8_t>& bytes) {
   Collected c;
+  auto take = [&](const furrow::drivers::gnss::Frame& f) {
+    if (f.kind == furrow::drivers::gnss::FrameKind::kNmea) c.nmea.emplace_back(f.nmea);
+    else c.ubx.emplace_back(f.ubx_class, f.ubx_id);
+  };
   for (auto b : bytes)
-    if (auto f = lx.feed(b)) {
-      if (f->kind == furrow::drivers::gnss::FrameKind::kNmea) c.nmea.emplace_back(f->nmea);
-      else c.ubx.emplace_back(f->ubx_class, f->ubx_id);
-    }
+    if (auto f = lx.feed(b)) take(*f);
+  while (auto f = lx.drain()) take(*f);
   return c;
 }
 

@@ -105,6 +105,7 @@ inline std::vector<furrow::drivers::gnss::Solution> decode(const std::vector<std
     line_start = b == '\n';
     if (auto f = lx.feed(b)) as.add(*f, ++t);
   }
+  while (auto f = lx.drain()) as.add(*f, ++t);
   as.flush();
   if (stats) *stats = lx.stats();
   return sols;

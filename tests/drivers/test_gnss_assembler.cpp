@@ -194,3 +194,33 @@ TEST_CASE("JSON line of furrow-gnss-cat", "[gnss][epoch]") {
   CHECK(j.find("\"cov_enu_m2\":[0.81,0,0,0,0.81,0,0,0,3.24]") != std::string::npos);
   CHECK(j.back() == '}');
 }
+
+TEST_CASE("NAV-STATUS sets quality and mode when there is no NAV-PVT", "[gnss][epoch]") {
+  Harness h;
+  Payload hp(36);
+  hp.u4(4, 5000);
+  hp.i4(8, 152120432);
+  hp.i4(12, 471290927);
+  hp.u4(28, 140);
+  hp.u4(32, 210);
+  Payload st(16);
+  st.u4(0, 5000);
+  st.u1(4, 3);     // 3D
+  st.u1(5, 0x03);  // gpsFixOk, diffSoln
+  st.u1(7, 0x40);  // carrSoln = 1: float
+  h.feed(ubxFrame(0x01, 0x14, hp.b));
+  h.feed(ubxFrame(0x01, 0x03, st.b));
+  h.feed(ubxFrame(0x01, 0x61, {0x88, 0x13, 0, 0}));
+  REQUIRE(h.out.size() == 1);
+  CHECK(h.out[0].fix.quality == FixQuality::kRtkFloat);
+  CHECK(h.out[0].mode == 3);
+  CHECK_FALSE(h.out[0].fix.t_utc_ns);  // no UTC date/time from these messages
+  st.u1(5, 0x00);                      // the receiver says the fix is not OK
+  st.u4(0, 6000);
+  hp.u4(4, 6000);
+  h.feed(ubxFrame(0x01, 0x14, hp.b));
+  h.feed(ubxFrame(0x01, 0x03, st.b));
+  h.feed(ubxFrame(0x01, 0x61, {0x70, 0x17, 0, 0}));
+  REQUIRE(h.out.size() == 2);
+  CHECK(h.out[1].fix.quality == FixQuality::kNone);
+}

@@ -133,3 +133,41 @@ TEST_CASE("random bytes between valid frames never hide more than the frames the
   CHECK(c.nmea.size() == n / 2);
   CHECK(c.ubx.size() == n / 2);
 }
+
+TEST_CASE("a corrupted UBX length does not swallow the frames behind it", "[gnss][lexer]") {
+  // a NAV-PVT whose length field got a bit error (92 → 92 + 4096): without re-scanning, the
+  // next 4 kB (the sentences and frames that follow) would be lost with it
+  // n = 20: the input ends inside the false frame (recovered by drain); n = 60: the false frame
+  // completes with a wrong checksum (recovered while streaming)
+  for (int n : {20, 60}) {
+    auto pvt = ubxFrame(0x01, 0x07, std::vector<std::uint8_t>(92, 0x11));
+    pvt[5] ^= 0x10;
+    std::vector<std::uint8_t> s;
+    append(s, pvt);
+    for (int i = 0; i < n; ++i) {
+      append(s, sentence(kGga));
+      append(s, ubxFrame(0x01, 0x04, std::vector<std::uint8_t>(18, static_cast<std::uint8_t>(i))));
+    }
+    StreamLexer lx;
+    const auto c = lexAll(lx, s);
+    CHECK(c.nmea.size() == static_cast<std::size_t>(n));
+    CHECK(c.ubx.size() == static_cast<std::size_t>(n));
+    CHECK(lx.stats().ubx_checksum_failures == (n == 60 ? 1u : 0u));
+    CHECK(lx.idle());
+  }
+  // a false sync pair inside garbage, followed by a frame that starts within its "payload"
+  std::vector<std::uint8_t> t = {0xB5, 0x62, 0x01, 0x07, 0x20, 0x00};
+  append(t, ubxFrame(0x01, 0x61, {1, 2, 3, 4}));
+  append(t, std::vector<std::uint8_t>(40, 'x'));
+  StreamLexer lx2;
+  const auto c2 = lexAll(lx2, t);
+  CHECK(c2.ubx.size() == 1);
+  // an oversize length: the header bytes are re-scanned too
+  std::vector<std::uint8_t> u = {0xB5, 0x62, 0xB5, 0x62};  // "class/id" are a new sync pair
+  auto eoe = ubxFrame(0x01, 0x61, {1, 2, 3, 4});
+  u.insert(u.end(), eoe.begin() + 2, eoe.end());
+  StreamLexer lx3;
+  const auto c3 = lexAll(lx3, u);
+  REQUIRE(c3.ubx.size() == 1);
+  CHECK(c3.ubx[0] == std::pair{1, 0x61});
+}

@@ -273,6 +273,18 @@ Solution EpochAssembler::build() const {
     fx.quality = qualityFromPvt(*e_.pvt);
     const int ft = e_.pvt->fix_type;
     s.mode = (ft == 0 || ft == 5) ? 1 : (ft == 2 ? 2 : 3);  // the receiver's mode, even if !gnssFixOK
+  } else if (e_.status) {
+    // receivers configured for NAV-STATUS (+ NAV-HPPOSLLH or NMEA positions) without NAV-PVT
+    const auto& st = *e_.status;
+    const int ft = st.gps_fix;
+    const int carr = (st.flags2 >> 6) & 0x03;
+    if (!(st.flags & 0x01) || ft == 0 || ft == 5) fx.quality = FixQuality::kNone;
+    else if (ft == 1) fx.quality = FixQuality::kDeadReckoning;
+    else if (carr == 2) fx.quality = FixQuality::kRtkFixed;
+    else if (carr == 1) fx.quality = FixQuality::kRtkFloat;
+    else if (st.flags & 0x02) fx.quality = FixQuality::kDgps;
+    else fx.quality = FixQuality::kSingle;
+    s.mode = (ft == 0 || ft == 5) ? 1 : (ft == 2 ? 2 : 3);
   } else if (e_.gga) {
     fx.quality = qualityFromGga(e_.gga->quality);
   } else if (e_.gns) {
@@ -283,7 +295,7 @@ Solution EpochAssembler::build() const {
     fx.quality = !valid ? FixQuality::kNone : mode ? qualityFromMode(mode) : FixQuality::kSingle;
   }
   if (!s.has_position) fx.quality = FixQuality::kNone;
-  if (!e_.pvt) {
+  if (!e_.pvt && !e_.status) {
     if (fx.quality == FixQuality::kNone) s.mode = (e_.gga || e_.gns || e_.rmc || e_.gll || e_.gsa) ? 1 : 0;
     else if (e_.gsa && e_.gsa->fix_type >= 2) s.mode = e_.gsa->fix_type;
     else s.mode = fx.h_msl_m ? 3 : 2;

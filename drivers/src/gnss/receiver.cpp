@@ -13,6 +13,11 @@ void Receiver::feed(std::span<const std::uint8_t> bytes, std::int64_t t_ns) {
   last_data_ns_ = t_ns;
 }
 
+void Receiver::flush() {
+  while (auto f = lexer_.drain()) assembler_.add(*f, frame_start_ns_);
+  assembler_.flush();
+}
+
 io::ReadResult::Status Receiver::poll(int timeout_ms) {
   const io::ReadResult r = stream_.read(buf_, timeout_ms);
   using S = io::ReadResult::Status;
@@ -21,7 +26,7 @@ io::ReadResult::Status Receiver::poll(int timeout_ms) {
       feed(std::span<const std::uint8_t>(buf_.data(), r.n), r.t_ns);
       break;
     case S::kTimeout:
-      if (r.t_ns - last_data_ns_ > static_cast<std::int64_t>(idle_flush_ms_) * 1000000LL) assembler_.flush();
+      if (r.t_ns - last_data_ns_ > static_cast<std::int64_t>(idle_flush_ms_) * 1000000LL) flush();
       break;
     case S::kDisconnected:
       // a partial frame cannot be completed by the next connection; the epoch state and the
@@ -30,7 +35,7 @@ io::ReadResult::Status Receiver::poll(int timeout_ms) {
       assembler_.flush();
       break;
     case S::kEnd:
-      assembler_.flush();
+      flush();
       break;
   }
   return r.status;

@@ -31,6 +31,7 @@ std::uint8_t nmeaChecksum(std::string_view body) {
 }
 
 void StreamLexer::reset() {
+  replay_n_ = 0;
   state_ = State::kHunt;
   n_ = 0;
   ubx_len_ = 0;
@@ -92,6 +93,52 @@ std::optional<Frame> StreamLexer::endNmea() {
 
 std::optional<Frame> StreamLexer::feed(std::uint8_t byte) {
   ++stats_.bytes;
+  if (replay_n_ == 0) return step(byte);
+  if (replay_n_ == kReplayCap) {  // cannot happen by construction (see failUbx); stay safe
+    replay_head_ = (replay_head_ + 1) % kReplayCap;
+    --replay_n_;
+    ++stats_.resyncs;
+  }
+  replay_[(replay_head_ + replay_n_) % kReplayCap] = byte;
+  ++replay_n_;
+  return pump();
+}
+
+std::optional<Frame> StreamLexer::drain() {
+  if (auto f = pump()) return f;
+  // the input ended inside a UBX frame that can no longer complete: re-scan its bytes
+  if (state_ == State::kUbxHeader || state_ == State::kUbxPayload || state_ == State::kUbxCkA ||
+      state_ == State::kUbxCkB) {
+    failUbx();
+    return pump();
+  }
+  return std::nullopt;
+}
+
+std::optional<Frame> StreamLexer::pump() {
+  while (replay_n_ > 0) {
+    const std::uint8_t b = replay_[replay_head_];
+    replay_head_ = (replay_head_ + 1) % kReplayCap;
+    --replay_n_;
+    if (auto f = step(b)) return f;
+  }
+  return std::nullopt;
+}
+
+void StreamLexer::failUbx() {
+  // bytes of the failed frame after its first sync byte go back in front of the queue
+  std::size_t k = n_ > 0 ? n_ - 1 : 0;
+  if (k + replay_n_ > kReplayCap) k = kReplayCap - replay_n_;  // bounded (never reached: k ≤ 9225)
+  replay_head_ = (replay_head_ + kReplayCap - k) % kReplayCap;
+  for (std::size_t i = 0; i < k; ++i) replay_[(replay_head_ + i) % kReplayCap] = buf_[1 + i];
+  replay_n_ += k;
+  ++stats_.resyncs;
+  hunting_garbage_ = true;
+  state_ = State::kHunt;
+  n_ = 0;
+}
+
+std::optional<Frame> StreamLexer::step(std::uint8_t byte) {
   switch (state_) {
     case State::kHunt:
       startFrom(byte);
@@ -128,7 +175,7 @@ std::optional<Frame> StreamLexer::feed(std::uint8_t byte) {
         ubx_len_ = static_cast<std::size_t>(buf_[4]) | (static_cast<std::size_t>(buf_[5]) << 8);
         if (ubx_len_ > kMaxUbxPayload) {
           ++stats_.oversize;
-          lose();
+          failUbx();
         } else {
           state_ = ubx_len_ == 0 ? State::kUbxCkA : State::kUbxPayload;
         }
@@ -142,24 +189,23 @@ std::optional<Frame> StreamLexer::feed(std::uint8_t byte) {
 
     case State::kUbxCkA:
       ck_a_ = byte;
+      buf_[n_++] = byte;
       state_ = State::kUbxCkB;
       return std::nullopt;
 
     case State::kUbxCkB: {
       ck_b_ = byte;
+      buf_[n_++] = byte;
       std::uint8_t a = 0, b = 0;
       ubxChecksum(std::span<const std::uint8_t>(buf_.data() + 2, 4 + ubx_len_), a, b);
       const std::size_t len = ubx_len_;
-      state_ = State::kHunt;
-      n_ = 0;
       if (a != ck_a_ || b != ck_b_) {
         ++stats_.ubx_checksum_failures;
-        ++stats_.resyncs;
-        hunting_garbage_ = true;
+        failUbx();
         return std::nullopt;
       }
-      buf_[6 + len] = ck_a_;
-      buf_[7 + len] = ck_b_;
+      state_ = State::kHunt;
+      n_ = 0;
       ++stats_.ubx_frames;
       Frame f;
       f.kind = FrameKind::kUbx;

@@ -13,7 +13,8 @@
 /// Field precedence within an epoch (best first):
 ///   position: NAV-HPPOSLLH, NAV-PVT, GGA, GNS, RMC, GLL;
 ///   heights:  UBX height/hMSL; GGA/GNS MSL altitude with h_ellipsoid = MSL + geoid separation;
-///   quality:  NAV-PVT (carrSoln, diffSoln, gnssFixOK), GGA quality, GNS mode, RMC status/mode;
+///   quality:  NAV-PVT (carrSoln, diffSoln, gnssFixOK), NAV-STATUS, GGA quality, GNS mode,
+///             RMC/GLL status and mode; a fix the receiver marks invalid (gnssFixOK = 0) is kNone;
 ///   covariance (ENU): NAV-COV; UBX hAcc/vAcc as diag(hAcc², hAcc², vAcc²); GST
 ///             diag(σ_lon², σ_lat², σ_alt²); HDOP heuristic diag(HDOP², HDOP², (2·HDOP)²).
 ///   UTC date: NAV-PVT (validDate), RMC, ZDA; the last date seen is carried over (and advanced

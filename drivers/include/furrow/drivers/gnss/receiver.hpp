@@ -32,8 +32,8 @@ class Receiver {
   io::ReadResult::Status poll(int timeout_ms);
   /// Process a chunk of bytes that arrived at `t_ns` (for callers that own the I/O).
   void feed(std::span<const std::uint8_t> bytes, std::int64_t t_ns);
-  /// Emit a pending epoch (end of input).
-  void flush() { assembler_.flush(); }
+  /// End of input: process the bytes still being re-scanned, then emit the pending epoch.
+  void flush();
 
   const LexerStats& lexerStats() const { return lexer_.stats(); }
   const AssemblerStats& assemblerStats() const { return assembler_.stats(); }

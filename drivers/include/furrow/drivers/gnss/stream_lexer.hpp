@@ -5,7 +5,11 @@
 /// Receivers interleave ASCII NMEA sentences (`$....*hh\r\n`) and binary UBX frames
 /// (`0xB5 0x62 class id len_lo len_hi payload ck_a ck_b`, Fletcher-8 checksum over class..payload,
 /// u-blox interface description §3.4). The lexer never allocates, never reads past its fixed
-/// buffer, bounds every length and resynchronises on the next sync character after garbage.
+/// buffers, bounds every length and resynchronises on the next sync character after garbage.
+/// When a UBX frame fails (bad checksum, length beyond the bound), the bytes after its first
+/// sync byte are scanned again, so frames hidden behind a false or corrupted UBX header (e.g. a
+/// bit error in the length field) are still found; replayed bytes are consumed on the following
+/// `feed` calls, and `drain` delivers what is left at the end of the input.
 
 #include <array>
 #include <cstddef>
@@ -55,11 +59,15 @@ class StreamLexer {
   /// satellites or RXM-RAWX, stay below this).
   static constexpr std::size_t kMaxUbxPayload = 9216;
 
-  /// Feed one byte; returns a frame when this byte completes a valid one.
+  /// Feed one byte; returns a frame when this byte (or a byte being re-scanned) completes one.
   std::optional<Frame> feed(std::uint8_t byte);
 
-  /// True when no frame is in progress (the next sync byte starts one).
-  bool idle() const { return state_ == State::kHunt; }
+  /// At the end of the input: the next frame among the bytes still to be re-scanned (including
+  /// those of a UBX frame left incomplete), if any. Call until it returns nullopt.
+  std::optional<Frame> drain();
+
+  /// True when no frame is in progress and nothing waits to be re-scanned.
+  bool idle() const { return state_ == State::kHunt && replay_n_ == 0; }
 
   /// Forget a partially received frame (e.g. after a reconnection).
   void reset();
@@ -70,6 +78,9 @@ class StreamLexer {
  private:
   enum class State : std::uint8_t { kHunt, kNmea, kUbxSync2, kUbxHeader, kUbxPayload, kUbxCkA, kUbxCkB };
 
+  std::optional<Frame> step(std::uint8_t byte);
+  std::optional<Frame> pump();
+  void failUbx();                      // re-scan the failed frame's bytes after its first one
   std::optional<Frame> endNmea();
   void startFrom(std::uint8_t byte);  // hunt state: look at one byte
   void lose();                        // abandon the current frame (count a resync)
@@ -81,6 +92,10 @@ class StreamLexer {
   bool hunting_garbage_ = false;
   LexerStats stats_;
   std::array<std::uint8_t, 6 + kMaxUbxPayload + 2> buf_{};
+  // bytes waiting to be re-scanned (ring buffer)
+  static constexpr std::size_t kReplayCap = 2 * (8 + kMaxUbxPayload);
+  std::array<std::uint8_t, kReplayCap> replay_{};
+  std::size_t replay_head_ = 0, replay_n_ = 0;
 };
 
 /// Fletcher-8 checksum of u-blox over `bytes` (class, id, length, payload).
