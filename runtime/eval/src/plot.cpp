@@ -138,13 +138,31 @@ struct LegendEntry {
   bool band = false;
 };
 
-void drawLegend(cairo_t* cr, const Axes& ax, const std::vector<LegendEntry>& entries) {
+/// Legend box in the corner of the plot area that covers the fewest of `data` (data units;
+/// ties → top right, then top left, bottom right, bottom left).
+void drawLegend(cairo_t* cr, const Axes& ax, const std::vector<LegendEntry>& entries,
+                const std::vector<Eigen::Vector2d>& data = {}) {
   if (entries.empty()) return;
   double wmax = 0;
   for (const auto& e : entries) wmax = std::max(wmax, textWidth(cr, e.label, 13));
   const double row = 20, pad = 10, sample = 28;
   const double bw = pad * 3 + sample + wmax, bh = pad * 2 + row * double(entries.size()) - 4;
-  const double bx = ax.x0 + ax.w - bw - 10, by = ax.y0 + 10;
+  const std::array<std::pair<double, double>, 4> corners{{{ax.x0 + ax.w - bw - 10, ax.y0 + 10},
+                                                          {ax.x0 + 10, ax.y0 + 10},
+                                                          {ax.x0 + ax.w - bw - 10, ax.y0 + ax.h - bh - 10},
+                                                          {ax.x0 + 10, ax.y0 + ax.h - bh - 10}}};
+  std::size_t best = 0, best_count = std::numeric_limits<std::size_t>::max();
+  for (std::size_t c = 0; c < corners.size(); ++c) {
+    std::size_t count = 0;
+    for (const auto& p : data) {
+      const double x = ax.px(p.x()), y = ax.py(p.y());
+      if (x >= corners[c].first - 4 && x <= corners[c].first + bw + 4 && y >= corners[c].second - 4 &&
+          y <= corners[c].second + bh + 4)
+        ++count;
+    }
+    if (count < best_count) best = c, best_count = count;
+  }
+  const double bx = corners[best].first, by = corners[best].second;
   cairo_set_source_rgba(cr, 1, 1, 1, 0.9);
   cairo_rectangle(cr, bx, by, bw, bh);
   cairo_fill_preserve(cr);
@@ -320,7 +338,9 @@ std::vector<std::string> plotTopView(const Series& reference, const std::vector<
     marks(ref2, kRef);
     for (std::size_t k = 0; k < est2.size(); ++k) marks(est2[k], kPalette[k % kPalette.size()]);
     cairo_restore(cr);
-    drawLegend(cr, ax, legend);
+    std::vector<Eigen::Vector2d> all = ref2;
+    for (const auto& e : est2) all.insert(all.end(), e.begin(), e.end());
+    drawLegend(cr, ax, legend, all);
     setColor(cr, kInk, 0.6);
     text(cr, "\u25CF start   \u25A1 end", ax.x0 + 4, ax.y0 + ax.h + 56, 11, Align::kLeft);
   });
@@ -385,11 +405,15 @@ std::vector<std::string> plotErrorOverTime(const std::vector<double>& t_s, const
     std::snprintf(buf[1], sizeof buf[1], "rmse %.4g", stats.rmse);
     std::snprintf(buf[2], sizeof buf[2], "mean %.4g (band: \u00B1 std %.3g)", stats.mean, stats.std);
     std::snprintf(buf[3], sizeof buf[3], "median %.4g", stats.median);
+    std::vector<Eigen::Vector2d> pts;
+    for (std::size_t i = 0; i < t_s.size(); ++i)
+      if (std::isfinite(error[i])) pts.emplace_back(t_s[i] - t0, error[i]);
     drawLegend(cr, ax,
                {{buf[0], kPalette[0], 1.3, false},
                 {buf[1], lines[0].second, 1.6, true},
                 {buf[2], lines[1].second, 1.6, true},
-                {buf[3], lines[2].second, 1.6, true}});
+                {buf[3], lines[2].second, 1.6, true}},
+               pts);
   });
 }
 
