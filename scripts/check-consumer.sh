@@ -23,7 +23,7 @@ cmake -S "$src" -B "$work/furrow-build" "${gen[@]}" -DCMAKE_BUILD_TYPE=Release \
   -DFURROW_CORE_ONLY=ON -DFURROW_BUILD_TESTS=OFF -DCMAKE_INSTALL_PREFIX="$prefix" >/dev/null
 cmake --build "$work/furrow-build"
 cmake --install "$work/furrow-build"
-for f in include/furrow/lie/se3.hpp; do
+for f in include/furrow/lie/se3.hpp include/furrow/common/types.hpp include/furrow/common/error.hpp; do
   [ -f "$prefix/$f" ] || { echo "check-consumer: $prefix/$f was not installed" >&2; exit 1; }
 done
 config="$(find "$prefix" -name furrowConfig.cmake | head -n1)"

@@ -105,6 +105,7 @@ stage_native() {
 }
 
 stage_sanitize() {
+  # shellcheck disable=SC2054  # the comma is part of the sanitizer list
   local args=(-DCMAKE_BUILD_TYPE=Debug -DFURROW_SANITIZE=address,undefined
               -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)
   [ "$has_drivers" -eq 1 ] || args+=(-DFURROW_CORE_ONLY=ON)
@@ -134,7 +135,8 @@ stage_fuzz() {
     echo "skipped" >"$out/counts/fuzz.skipped"
     return 0
   fi
-  bash "$src/drivers/fuzz/run.sh" "$fuzz_seconds" || return 1
+  FURROW_FUZZ_BUILD_DIR="$out/fuzz" FURROW_FUZZ_JOBS="$jobs" \
+    bash "$src/drivers/fuzz/run.sh" "$fuzz_seconds" || return 1
   echo "1 0" >"$out/counts/fuzz"
 }
 
