@@ -299,3 +299,54 @@ TEMPLATE_TEST_CASE("GNSS residual rejects bad input at construction", "[gnss]", 
   CHECK_THROWS_AS(GnssPositionBias<T>(ok, ok, I, bad_R), InvalidInput);
   CHECK_NOTHROW(GnssPosition<T>(ok, Vec3<T>::Zero(), I, R));  // a zero lever arm is valid
 }
+
+TEMPLATE_TEST_CASE("GNSS residual Jacobians drive Gauss-Newton to the true alignment and pose", "[gnss][solve]",
+                   float, double) {
+  using T = TestType;
+  // Noise-free fixes along a curved path; estimate R_A0_W from a 0.4 rad yaw error and a tilt,
+  // then one body pose from fixes of several antennas (three lever arms make the attitude
+  // observable from a single epoch).
+  const Vec3<T> lever(T(0.3), T(0.1), T(1.2));
+  const SO3<T> R_true = SO3<T>::exp(Vec3<T>(T(0.01), T(-0.02), T(1.1)));
+  auto pose = [](int i) {
+    const T s = T(i) * T(0.4);
+    return SE3<T>(SO3<T>::exp(Vec3<T>(T(0.02), T(-0.01), T(0.15) * s)), Vec3<T>(T(4) * s, T(0.3) * s * s, T(0)));
+  };
+  const SE3<T> T_W_B0 = pose(0);
+  std::vector<GnssPositionAlignment<T>> fs;
+  for (int i = 1; i < 25; ++i) {
+    const Vec3<T> z = R_true * Vec3<T>(pose(i) * lever - T_W_B0 * lever);
+    fs.emplace_back(z, lever, T_W_B0);
+  }
+  SO3<T> R = R_true.plus(Vec3<T>(T(0.05), T(-0.03), T(0.4)));
+  for (int it = 0; it < 10; ++it) {
+    Mat3<T> H = Mat3<T>::Zero();
+    Vec3<T> g = Vec3<T>::Zero();
+    for (std::size_t k = 0; k < fs.size(); ++k) {
+      Mat3<T> Ja;
+      const Vec3<T> r = fs[k](pose(int(k) + 1), R, nullptr, &Ja);
+      H += Ja.transpose() * Ja;
+      g += Ja.transpose() * r;
+    }
+    R = R.plus(Vec3<T>(-H.ldlt().solve(g)));
+  }
+  CHECK(double(R.minus(R_true).norm()) < (std::is_same_v<T, float> ? 1e-4 : 1e-10));
+
+  const std::array<Vec3<T>, 3> levers{Vec3<T>(T(0.3), T(0), T(1.2)), Vec3<T>(T(-0.5), T(0.6), T(1.0)),
+                                      Vec3<T>(T(-0.5), T(-0.6), T(0.9))};
+  const SE3<T> X_true = pose(9);
+  SE3<T> X = X_true.plus((Vec6<T>() << T(0.1), T(-0.1), T(0.3), T(0.5), T(-0.4), T(0.2)).finished());
+  for (int it = 0; it < 10; ++it) {
+    Mat6<T> H = Mat6<T>::Zero();
+    Vec6<T> g = Vec6<T>::Zero();
+    for (const Vec3<T>& l : levers) {
+      const GnssPosition<T> f(R_true * Vec3<T>(X_true * l - T_W_B0 * l), l, T_W_B0, R_true);
+      Mat<T, 3, 6> J;
+      const Vec3<T> r = f(X, &J);
+      H += J.transpose() * J;
+      g += J.transpose() * r;
+    }
+    X = X.plus(Vec6<T>(-H.ldlt().solve(g)));
+  }
+  CHECK(double(X.minus(X_true).norm()) < (std::is_same_v<T, float> ? 1e-3 : 1e-9));
+}

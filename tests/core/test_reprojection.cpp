@@ -265,3 +265,56 @@ TEMPLATE_TEST_CASE("Reprojection rejects bad input at construction", "[reproject
   CHECK_THROWS_AS(MonoReprojection<T>(cam, zero_q, Vec2<T>(T(1), T(1))), InvalidInput);
   CHECK_NOTHROW(StereoReprojection<T>(cam, I, Vec3<T>(T(-50), T(1000), T(-80))));  // outside the image is fine
 }
+
+TEMPLATE_TEST_CASE("Reprojection Jacobians drive Gauss-Newton to the true pose and point", "[reprojection][solve]",
+                   float, double) {
+  using T = TestType;
+  // Stereo-only pose estimation from 30 known landmarks (noise-free), starting 0.2 rad and 0.5 m
+  // off; then triangulation of one landmark from 4 known poses starting 1 m off.
+  const auto cam = StereoPinhole<T>::rosario();
+  const SE3<T> T_B_C = testExtrinsics<T>()[1];
+  const SE3<T> X_true(SO3<T>::exp(Vec3<T>(T(0.01), T(0.02), T(0.8))), Vec3<T>(T(5), T(-3), T(0.4)));
+  std::vector<Vec3<T>> lms;
+  std::vector<StereoReprojection<T>> fs;
+  for (int i = 0; i < 30; ++i) {
+    const Vec3<T> p_C(T(0.15) * T(i % 6 - 3), T(0.1) * T(i % 5 - 2), T(3) + T(0.4) * T(i));
+    lms.push_back(X_true * (T_B_C * p_C));
+    fs.emplace_back(cam, T_B_C, cam.project(p_C));
+  }
+  SE3<T> X = X_true.plus((Vec6<T>() << T(0.1), T(-0.05), T(0.15), T(0.3), T(-0.2), T(0.3)).finished());
+  for (int it = 0; it < 15; ++it) {
+    Mat6<T> H = Mat6<T>::Zero();
+    Vec6<T> g = Vec6<T>::Zero();
+    for (std::size_t k = 0; k < fs.size(); ++k) {
+      Mat<T, 3, 6> J;
+      const auto r = fs[k](X, lms[k], &J);
+      REQUIRE(r.has_value());
+      H += J.transpose() * J;
+      g += J.transpose() * *r;
+    }
+    X = X.plus(Vec6<T>(-H.ldlt().solve(g)));
+  }
+  CHECK(double(X.minus(X_true).norm()) < (std::is_same_v<T, float> ? 1e-3 : 1e-9));
+
+  const Vec3<T> p_true = X_true * (T_B_C * Vec3<T>(T(0.4), T(-0.2), T(8)));
+  std::vector<SE3<T>> poses;
+  std::vector<StereoReprojection<T>> obs;
+  for (int k = 0; k < 4; ++k) {
+    poses.push_back(X_true.plus((Vec6<T>() << T(0), T(0), T(0.02) * T(k), T(0.5) * T(k), T(0), T(0)).finished()));
+    obs.emplace_back(cam, T_B_C, cam.project((T_B_C.inverse() * (poses.back().inverse() * p_true)).eval()));
+  }
+  Vec3<T> p = p_true + Vec3<T>(T(0.6), T(-0.5), T(0.6));
+  for (int it = 0; it < 15; ++it) {
+    Mat3<T> H = Mat3<T>::Zero();
+    Vec3<T> g = Vec3<T>::Zero();
+    for (std::size_t k = 0; k < obs.size(); ++k) {
+      Mat3<T> J;
+      const auto r = obs[k](poses[k], p, nullptr, &J);
+      REQUIRE(r.has_value());
+      H += J.transpose() * J;
+      g += J.transpose() * *r;
+    }
+    p -= H.ldlt().solve(g);
+  }
+  CHECK(double((p - p_true).norm()) < (std::is_same_v<T, float> ? 1e-3 : 1e-9));
+}

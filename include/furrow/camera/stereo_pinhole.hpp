@@ -62,9 +62,9 @@ class StereoPinhole {
     return StereoPinhole(fx_px, fy_px, cx_px, cy_px, bf_px_m / fx_px, width_px, height_px, min_depth_m);
   }
 
-  /// The rectified ZED camera of the Rosario dataset (Pire et al., IJRR 2019) as calibrated for
-  /// ORB-SLAM3 by Cremona et al. 2023: 672x376, fx = fy = 347.6564, cx = 339.3758,
-  /// cy = 198.5897, bf = 41.2733 (baseline ≈ 0.1187 m).
+  /// furrow's reference rectified camera for the Rosario dataset's ZED (Pire et al., IJRR 2019):
+  /// 672x376, fx = fy = 347.6564, cx = 339.3758, cy = 198.5897, bf = 41.2733 (baseline ≈
+  /// 0.1187 m), min depth 0.1 m. Calibrations of other sequences should be loaded, not assumed.
   static StereoPinhole rosario() {
     return fromBf(T(347.6564), T(347.6564), T(339.3758), T(198.5897), T(41.2733), 672, 376);
   }
