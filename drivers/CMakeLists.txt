@@ -26,11 +26,12 @@ file(GLOB FURROW_DRIVERS_SOURCES CONFIGURE_DEPENDS
 add_library(furrow_drivers STATIC ${FURROW_DRIVERS_SOURCES})
 add_library(furrow::drivers ALIAS furrow_drivers)
 target_include_directories(furrow_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(furrow_drivers PUBLIC furrow_drivers_parsers furrow::core
-  PRIVATE PkgConfig::GPIOD ${OpenCV_LIBS})
-target_include_directories(furrow_drivers SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 find_package(Threads REQUIRED)
-target_link_libraries(furrow_drivers PUBLIC Threads::Threads ${OpenCV_LIBS})
+# OpenCV is public (camera/frames.hpp uses cv::Mat); libgpiod stays an implementation detail
+target_link_libraries(furrow_drivers
+  PUBLIC furrow_drivers_parsers furrow::core ${OpenCV_LIBS} Threads::Threads
+  PRIVATE PkgConfig::GPIOD)
+target_include_directories(furrow_drivers SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 furrow_target_options(furrow_drivers)
 
 foreach(tool gnss_cat imu_cat cam_cat)
@@ -50,6 +51,7 @@ if(FURROW_FUZZ)
     message(FATAL_ERROR "FURROW_FUZZ needs clang (configure with -DCMAKE_CXX_COMPILER=clang++-14)")
   endif()
   target_compile_options(furrow_drivers_parsers PRIVATE -fsanitize=fuzzer-no-link,address,undefined)
+  target_link_options(furrow_drivers_parsers INTERFACE -fsanitize=address,undefined)
   file(GLOB fuzzers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_*.cpp)
   foreach(src ${fuzzers})
     get_filename_component(name ${src} NAME_WE)
@@ -57,7 +59,6 @@ if(FURROW_FUZZ)
     target_link_libraries(${name} PRIVATE furrow_drivers_parsers)
     target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all)
     target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
-    target_link_options(furrow_drivers_parsers INTERFACE -fsanitize=address,undefined)
     furrow_target_options(${name})
   endforeach()
 endif()

@@ -46,10 +46,11 @@ PY
 fi
 
 status=0
+declare -A max_len=([lexer]=4096 [nmea]=256 [ubx]=128)  # a few frames / one sentence / one payload
 for t in lexer nmea ubx; do
   echo "== fuzz_$t for ${seconds}s"
   log="$work/fuzz_$t.log"
-  if ! (cd "$work" && "$build/drivers/fuzz_$t" -max_total_time="$seconds" -max_len=16384 -print_final_stats=1 \
+  if ! (cd "$work" && "$build/drivers/fuzz_$t" -max_total_time="$seconds" -max_len="${max_len[$t]}" -print_final_stats=1 \
       -artifact_prefix="$work/crash_$t-" "corpus_$t" "seeds_$t" >"$log" 2>&1); then
     status=1
     tail -n 40 "$log"

@@ -171,3 +171,17 @@ TEST_CASE("a corrupted UBX length does not swallow the frames behind it", "[gnss
   REQUIRE(c3.ubx.size() == 1);
   CHECK(c3.ubx[0] == std::pair{1, 0x61});
 }
+
+TEST_CASE("regression: a false UBX header inside another one near the end of the input", "[gnss][lexer]") {
+  // found by test_gnss_corruption: two inserted false headers 6 bytes apart, the first running
+  // past the end of the input; drain() must re-scan the second one as well
+  std::vector<std::uint8_t> s;
+  for (int i = 0; i < 10; ++i) append(s, sentence(kGga));
+  const std::vector<std::uint8_t> hdr = {0xB5, 0x62, 0x01, 0x07, 0xFF, 0x10};
+  s.insert(s.begin() + 300, hdr.begin(), hdr.end());
+  s.insert(s.begin() + 306, hdr.begin(), hdr.end());
+  StreamLexer lx;
+  const auto c = lexAll(lx, s);
+  CHECK(c.nmea.size() == 9);  // the sentence the headers were inserted into is lost
+  CHECK(lx.idle());
+}

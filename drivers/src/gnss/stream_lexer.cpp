@@ -105,14 +105,17 @@ std::optional<Frame> StreamLexer::feed(std::uint8_t byte) {
 }
 
 std::optional<Frame> StreamLexer::drain() {
-  if (auto f = pump()) return f;
-  // the input ended inside a UBX frame that can no longer complete: re-scan its bytes
-  if (state_ == State::kUbxHeader || state_ == State::kUbxPayload || state_ == State::kUbxCkA ||
-      state_ == State::kUbxCkB) {
-    failUbx();
-    return pump();
+  for (;;) {
+    if (auto f = pump()) return f;
+    // the input ended inside a UBX frame that can no longer complete: re-scan its bytes (each
+    // round drops at least that frame's first byte, so this ends)
+    if (state_ == State::kUbxHeader || state_ == State::kUbxPayload || state_ == State::kUbxCkA ||
+        state_ == State::kUbxCkB) {
+      failUbx();
+      continue;
+    }
+    return std::nullopt;
   }
-  return std::nullopt;
 }
 
 std::optional<Frame> StreamLexer::pump() {
