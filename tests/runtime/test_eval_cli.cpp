@@ -9,7 +9,9 @@
 #include <sstream>
 
 #include "furrow/eval/cli.hpp"
+#include "furrow/common/error.hpp"
 #include "furrow/eval/export.hpp"
+#include "furrow/eval/plot.hpp"
 #include "furrow/gnss/enu.hpp"
 
 using namespace furrow::eval;
@@ -190,4 +192,24 @@ TEST_CASE("furrow-eval help and errors", "[eval][cli]") {
   CHECK(badalign.code == kExitDataError);
   CHECK(badalign.err.find("unknown alignment") != std::string::npos);
   CHECK(run({"ape", "--ref", "a", "--est", "b", "--max-dt", "abc"}).code == kExitUsage);
+}
+
+TEST_CASE("plot edge cases: far coordinates, one point, nothing to draw", "[eval][plot]") {
+  const std::string prefix = (tmpDir() / "edge").string();
+  PlotStyle st;
+  st.png_scale = 1.0;
+  // Metre-scale motion 1e12 m from the origin: ticks cannot be resolved, still no hang or crash.
+  Series far{"far", {}};
+  for (int i = 0; i < 10; ++i) far.points.emplace_back(1e12 + 0.1 * i, 1e12, 0.0);
+  CHECK(plotTopView(far, {}, Plane::kXY, st, prefix).size() == 2);
+  CHECK(std::filesystem::file_size(prefix + ".png") > 100);
+  // A single point, and a series with a NaN among valid points.
+  Series one{"one", {Eigen::Vector3d(1, 2, 3)}};
+  Series holes{"holes", {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(NAN, 0, 0), Eigen::Vector3d(1, 1, 0)}};
+  CHECK_NOTHROW(plotTopView(one, {holes}, Plane::kAuto, st, prefix));
+  CHECK_THROWS_AS(plotTopView(Series{}, {}, Plane::kAuto, st, prefix), furrow::InvalidInput);
+  const ErrorStats s{1, 1, 1, 0, 1, 1, 1, 1};
+  CHECK_NOTHROW(plotErrorOverTime({5.0}, {1.0}, s, "m", st, prefix + "_err"));
+  CHECK_THROWS_AS(plotErrorOverTime({}, {}, s, "m", st, prefix + "_err"), furrow::InvalidInput);
+  CHECK_THROWS_AS(plotTopView(one, {}, Plane::kXY, st, "/nonexistent/dir/plot"), furrow::Error);
 }

@@ -99,29 +99,37 @@ struct Axes {
   double py(double y) const { return y0 + h - (y - ymin) / (ymax - ymin) * h; }
 };
 
+/// Tick values k·step within [lo, hi] (at most 200; none if the range cannot be resolved).
+std::vector<double> ticks(double lo, double hi, double step) {
+  std::vector<double> out;
+  const double k0 = std::ceil(lo / step), k1 = std::floor(hi / step + 1e-9);
+  if (!std::isfinite(k0) || !std::isfinite(k1) || k1 - k0 > 200) return out;
+  for (double k = k0; k <= k1; k += 1.0) out.push_back(k * step);
+  return out;
+}
+
 void drawFrameAndGrid(cairo_t* cr, const Axes& ax, const std::string& xlabel, const std::string& ylabel) {
   const double sx = niceStep(ax.xmax - ax.xmin, std::max(3, int(ax.w / 90)));
   const double sy = niceStep(ax.ymax - ax.ymin, std::max(3, int(ax.h / 70)));
+  const std::vector<double> tx = ticks(ax.xmin, ax.xmax, sx), ty = ticks(ax.ymin, ax.ymax, sy);
   // background of the plot area
   cairo_set_source_rgb(cr, 1, 1, 1);
   cairo_rectangle(cr, ax.x0, ax.y0, ax.w, ax.h);
   cairo_fill(cr);
   cairo_set_line_width(cr, 1.0);
   setColor(cr, kGrid);
-  for (double x = std::ceil(ax.xmin / sx) * sx; x <= ax.xmax + 1e-9 * sx; x += sx) {
+  for (double x : tx) {
     cairo_move_to(cr, std::round(ax.px(x)) + 0.5, ax.y0);
     cairo_line_to(cr, std::round(ax.px(x)) + 0.5, ax.y0 + ax.h);
   }
-  for (double y = std::ceil(ax.ymin / sy) * sy; y <= ax.ymax + 1e-9 * sy; y += sy) {
+  for (double y : ty) {
     cairo_move_to(cr, ax.x0, std::round(ax.py(y)) + 0.5);
     cairo_line_to(cr, ax.x0 + ax.w, std::round(ax.py(y)) + 0.5);
   }
   cairo_stroke(cr);
   setColor(cr, kInk);
-  for (double x = std::ceil(ax.xmin / sx) * sx; x <= ax.xmax + 1e-9 * sx; x += sx)
-    text(cr, tickLabel(x, sx), ax.px(x), ax.y0 + ax.h + 18, 12, Align::kCenter);
-  for (double y = std::ceil(ax.ymin / sy) * sy; y <= ax.ymax + 1e-9 * sy; y += sy)
-    text(cr, tickLabel(y, sy), ax.x0 - 8, ax.py(y) + 4, 12, Align::kRight);
+  for (double x : tx) text(cr, tickLabel(x, sx), ax.px(x), ax.y0 + ax.h + 18, 12, Align::kCenter);
+  for (double y : ty) text(cr, tickLabel(y, sy), ax.x0 - 8, ax.py(y) + 4, 12, Align::kRight);
   cairo_set_line_width(cr, 1.2);
   setColor(cr, kInk, 0.8);
   cairo_rectangle(cr, ax.x0, ax.y0, ax.w, ax.h);
