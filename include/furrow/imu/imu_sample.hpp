@@ -3,8 +3,8 @@
 /// IMU measurements and the IMU noise model.
 ///
 /// The noise model is the usual continuous-time one (Forster et al., "On-Manifold Preintegration
-/// for Real-Time Visual-Inertial Odometry", T-RO 2017, eqs. (27)-(28); the Kalibr/EuRoC
-/// convention):
+/// for Real-Time Visual-Inertial Odometry", T-RO 2017; the Kalibr "IMU Noise Model" and
+/// EuRoC `sensor.yaml` convention):
 ///
 ///   ω̃(t) = ω(t) + b_g(t) + η_g(t),   ã(t) = R_W_Bᵀ (a_W(t) - g) + b_a(t) + η_a(t),
 ///   ḃ_g = η_bg,  ḃ_a = η_ba,
@@ -15,8 +15,9 @@
 ///   white noise (average of η over δt):   σ_d = σ_c / √δt
 ///   random walk (increment over δt):      σ_d = σ_c · √δt
 ///
-/// (Forster 2017, below eq. (36); Crassidis 2006 for the derivation). For a sensor sampled
-/// every Δt the per-sample noise is σ_c/√Δt and the bias change per sample is σ_c·√Δt.
+/// (the mean of white noise over δt has variance σ_c²/δt; a Wiener process gains σ_c² δt). For
+/// a sensor sampled every Δt the per-sample noise is σ_c/√Δt and the bias change per sample
+/// is σ_c·√Δt.
 
 #include <cmath>
 #include <string>

@@ -21,11 +21,11 @@
 ///   Δv_k+1 = Δv_k + α_k δt,              Δp_k+1 = Δp_k + Δv_k δt + ½ α_k δt².
 ///
 /// Each step is exact to O(δt³) for C² motion, so the deltas are accurate to O(δt²) over a
-/// fixed window (Forster's eq. 35 uses ΔR_k instead of ΔR_k+½ for α and is O(δt) in Δv, Δp).
+/// fixed window (Forster's Euler scheme uses ΔR_k instead of ΔR_k+½ for α and is O(δt) in Δv, Δp).
 ///
 /// **Covariance** of the error [δφ, δv, δp] (order of the inertial residual; ΔR̃ = ΔR Exp(δφ),
 /// Δṽ = Δv + δv, Δp̃ = Δp + δp, eq. 37) propagates as Σ_k+1 = A Σ_k Aᵀ + B_g Q_g B_gᵀ + B_a Q_a B_aᵀ
-/// (eqs. 62-63 adapted to the mid-point scheme), with Q = σ_c²/δt · I (discrete white noise, see
+/// (Forster 2017, Appendix A, adapted to the mid-point scheme), with Q = σ_c²/δt · I (discrete white noise, see
 /// imu_sample.hpp) and, writing E_h = Exp(½ ω̄ δt), E = Exp(ω̄ δt), M = -ΔR_k+½ [ā]× E_hᵀ,
 ///
 ///   A = [ Eᵀ       0     0 ]     B_g = [ -J_r(ω̄ δt) δt               ]     B_a = [ 0             ]
@@ -33,7 +33,7 @@
 ///       [ M δt²/2  I δt  I ]           [ ΔR_k+½ [ā]× J_r(½ω̄ δt) δt³/4 ]           [ -ΔR_k+½ δt²/2 ]
 ///
 /// **Bias Jacobians** are the exact derivatives of the discrete scheme w.r.t. b̄ (the same
-/// recursions with B_g, B_a as the per-step inputs, eqs. 69-70 adapted), and give the first-order
+/// recursions with B_g, B_a as the per-step inputs; Forster 2017, Appendix B, adapted), and give the first-order
 /// update (eq. 44)
 ///
 ///   ΔR(b) ≈ ΔR(b̄) Exp(∂ΔR/∂b_g δb_g),
@@ -329,20 +329,36 @@ class ImuPreintegration {
     const Mat3<T> M = -RmA * EhT;                     // ∂α/∂δφ_k
     const Mat3<T> dalpha_deta_g = RmA * Jr_half * (T(0.5) * dt);  // ∂α/∂η_g (= ∂α/∂b̄_g at fixed ΔR_k)
 
-    // Covariance: Σ ← A Σ Aᵀ + B_g Q_g B_gᵀ + B_a Q_a B_aᵀ.
-    Mat9<T> A = Mat9<T>::Identity();
-    A.template block<3, 3>(kRot, kRot) = ET;
-    A.template block<3, 3>(kVel, kRot) = M * dt;
-    A.template block<3, 3>(kPos, kRot) = M * (T(0.5) * dt2);
-    A.template block<3, 3>(kPos, kVel) = Mat3<T>::Identity() * dt;
-    Mat<T, 9, 3> Bg;
-    Bg.template block<3, 3>(kRot, 0) = -Jr_full * dt;
-    Bg.template block<3, 3>(kVel, 0) = dalpha_deta_g * dt;
-    Bg.template block<3, 3>(kPos, 0) = dalpha_deta_g * (T(0.5) * dt2);
+    // Covariance: Σ ← A Σ Aᵀ + B_g Q_g B_gᵀ + B_a Q_a B_aᵀ, using the block structure of A
+    // (identity except the first block column and the δt in the δp row) and of B_g.
+    const T h = T(0.5) * dt;
+    const Mat3<T> Mdt = M * dt;
+    Mat9<T> X;  // A Σ
+    const Mat<T, 3, 9> MS = Mdt * cov_.template middleRows<3>(kRot);
+    X.template middleRows<3>(kRot) = ET * cov_.template middleRows<3>(kRot);
+    X.template middleRows<3>(kVel) = MS + cov_.template middleRows<3>(kVel);
+    X.template middleRows<3>(kPos) = h * MS + dt * cov_.template middleRows<3>(kVel) + cov_.template middleRows<3>(kPos);
+    Mat9<T> cov;  // A Σ Aᵀ
+    const Mat<T, 9, 3> Z = X.template middleCols<3>(kRot) * Mdt.transpose();
+    cov.template middleCols<3>(kRot) = X.template middleCols<3>(kRot) * ET.transpose();
+    cov.template middleCols<3>(kVel) = Z + X.template middleCols<3>(kVel);
+    cov.template middleCols<3>(kPos) = h * Z + dt * X.template middleCols<3>(kVel) + X.template middleCols<3>(kPos);
     const T qg = noise_.gyro_noise_density * noise_.gyro_noise_density / dt;
     const T qa = noise_.accel_noise_density * noise_.accel_noise_density / dt;
-    Mat9<T> cov = A * cov_ * A.transpose();
-    cov.noalias() += (qg * Bg) * Bg.transpose();
+    // B_g Q_g B_gᵀ with B_g = [-K; D; D δt/2], K = J_r(ω̄ δt) δt, D = ∂α/∂η_g δt.
+    const Mat3<T> K = Jr_full * dt;
+    const Mat3<T> D = dalpha_deta_g * dt;
+    const Mat3<T> KD = -qg * (K * D.transpose());
+    const Mat3<T> DD = qg * (D * D.transpose());
+    cov.template block<3, 3>(kRot, kRot) += qg * (K * K.transpose());
+    cov.template block<3, 3>(kRot, kVel) += KD;
+    cov.template block<3, 3>(kVel, kRot) += KD.transpose();
+    cov.template block<3, 3>(kRot, kPos) += h * KD;
+    cov.template block<3, 3>(kPos, kRot) += h * KD.transpose();
+    cov.template block<3, 3>(kVel, kVel) += DD;
+    cov.template block<3, 3>(kVel, kPos) += h * DD;
+    cov.template block<3, 3>(kPos, kVel) += h * DD;
+    cov.template block<3, 3>(kPos, kPos) += (h * h) * DD;
     // B_a Q_a B_aᵀ with B_a = [0; -ΔR_k+½ δt; -ΔR_k+½ δt²/2] is qa·δt²·[0 0 0; 0 I ½δt I; 0 ½δt I ¼δt² I].
     const T ca = qa * dt2;
     cov.template block<3, 3>(kVel, kVel).diagonal().array() += ca;

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// The 6-D bias random-walk residual between consecutive keyframes i and j
-/// (Forster et al., T-RO 2017, eq. 47; ORB-SLAM3's EdgeGyroRW / EdgeAccRW in one):
+/// (Forster et al., T-RO 2017, the bias-evolution residual; ORB-SLAM3's EdgeGyroRW / EdgeAccRW in one):
 ///
 ///   r = [ b_g,j - b_g,i ;  b_a,j - b_a,i ],   Cov(r) = diag(σ_bg² Δt I₃, σ_ba² Δt I₃)
 ///
@@ -79,17 +79,19 @@ class BiasRandomWalkResidual {
   /// Cost-functor evaluation (solver/cost.hpp): params = {bg_i, ba_i, bg_j, ba_j}.
   bool evaluate(const Scalar* const* params, Scalar* residual, Scalar** jacobians) const {
     using CV3 = Eigen::Map<const Vec3<T>>;
-    Vec6<T> r;
-    Mat63 J[4];
-    auto sel = [&](int b) { return jacobians != nullptr && jacobians[b] != nullptr; };
-    const bool ok = evaluate(CV3(params[kBgI]), CV3(params[kBaI]), CV3(params[kBgJ]), CV3(params[kBaJ]),
-                             &r, sel(kBgI) ? &J[0] : nullptr, sel(kBaI) ? &J[1] : nullptr,
-                             sel(kBgJ) ? &J[2] : nullptr, sel(kBaJ) ? &J[3] : nullptr);
-    Eigen::Map<Vec6<T>> r_out(residual);
-    r_out = r;
-    if (!ok) return false;
-    for (int b = 0; b < 4; ++b) {
-      if (sel(b)) Eigen::Map<Mat63>{jacobians[b]} = J[b];
+    Eigen::Map<Vec6<T>> r(residual);
+    r.template head<3>() = CV3(params[kBgJ]) - CV3(params[kBgI]);
+    r.template tail<3>() = CV3(params[kBaJ]) - CV3(params[kBaI]);
+    if (!r.allFinite()) return false;
+    if (jacobians) {
+      static constexpr int kRow[4] = {0, 3, 0, 3};
+      static constexpr int kSign[4] = {-1, -1, 1, 1};
+      for (int b = 0; b < 4; ++b) {
+        if (!jacobians[b]) continue;
+        Eigen::Map<Mat63> J(jacobians[b]);
+        J.setZero();
+        J.template block<3, 3>(kRow[b], 0).diagonal().setConstant(T(kSign[b]));
+      }
     }
     return true;
   }
