@@ -233,3 +233,54 @@ TEST_CASE("A0 to W alignment: known yaw, degeneracy on a straight row", "[gnss][
     CHECK((p - Vec3<double>(1, 2.5, 4)).norm() < 1e-12);
   }
 }
+
+TEST_CASE("end to end: fixes from a known T_W_A0, anchored, associated, aligned", "[gnss][alignment]") {
+  // Ground truth: body moving along a curve in W; antenna 0.3 m ahead and 1.1 m above the IMU;
+  // W is yawed 40 deg and shifted from the ENU frame at the first fix.
+  const Vec3<double> t_B_A(0.3, 0.0, 1.1);
+  const Geodetic origin{-33.0352, -60.8843, 25.0};
+  std::vector<SE3<double>> T_W_B;
+  std::vector<TimeNs> kf_t;
+  for (int k = 0; k < 40; ++k) {
+    const double s = 0.25 * k;
+    T_W_B.emplace_back(SO3<double>::exp(Vec3<double>(0.02 * std::sin(s), 0.01, 0.3 * s)),
+                       Vec3<double>(8 * std::sin(0.3 * s), 8 * (1 - std::cos(0.3 * s)), 0.05 * s));
+    kf_t.push_back(TimeNs(k) * 250 * kMs);
+  }
+  const SE3<double> T_W_A0_true(SO3<double>::exp(Vec3<double>(0, 0, 40 * M_PI / 180)), Vec3<double>(0, 0, 0));
+  // T_W_A0 maps the ENU frame at the first antenna position: choose its translation so the
+  // first antenna position is A0's origin.
+  const SE3<double> T_fix(T_W_A0_true.so3(), antennaPosition(T_W_B[0], t_B_A));
+  const LocalEnu truth_frame(origin);
+  std::vector<Fix> fixes;
+  for (int k = 0; k < 40; ++k) {
+    Fix f;
+    f.t_ns = kf_t[k] + 7 * kMs;  // 7 ms after each keyframe
+    const Geodetic g = truth_frame.toGeodetic(T_fix.inverse() * antennaPosition(T_W_B[k], t_B_A));
+    f.lat_deg = g.lat_deg;
+    f.lon_deg = g.lon_deg;
+    f.h_ellipsoid_m = g.h_m;
+    fixes.push_back(f);
+  }
+  const Association assoc = associateNearest(fixes, kf_t);
+  REQUIRE(assoc.report.n_used == 40);
+  const LocalEnu A0 = anchorAtFirstLink(fixes, assoc);
+  CHECK(A0.anchor().lat_deg == Approx(origin.lat_deg).margin(1e-12));
+  const AlignmentPairs pairs = makeAlignmentPairs(fixes, assoc, T_W_B, t_B_A, A0);
+  REQUIRE(pairs.p_A0.size() == 40);
+  CHECK(pairs.p_A0.front().norm() < 1e-6);
+  for (const auto model : {AlignmentModel::kSe3, AlignmentModel::kPositionYaw}) {
+    AlignmentConfig cfg;
+    cfg.model = model;
+    const GnssAlignment a = alignGnssToWorld(pairs.p_A0, pairs.p_W, cfg);
+    REQUIRE(a.ok);
+    CHECK(a.n_used == 20);
+    CHECK(a.rms_m < 1e-6);
+    CHECK((a.T_W_A0.so3().inverse() * T_fix.so3()).log().norm() < 1e-8);
+    CHECK((a.T_W_A0.translation() - T_fix.translation()).norm() < 1e-6);
+  }
+  Association empty;
+  CHECK_THROWS_AS(anchorAtFirstLink(fixes, empty), InvalidInput);
+  CHECK_THROWS_AS(makeAlignmentPairs(fixes, assoc, std::span<const SE3<double>>(T_W_B.data(), 3), t_B_A, A0),
+                  InvalidInput);
+}

@@ -15,11 +15,15 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <span>
 #include <string>
 #include <vector>
 
+#include "furrow/common/error.hpp"
 #include "furrow/common/types.hpp"
 #include "furrow/geometry/umeyama.hpp"
+#include "furrow/gnss/association.hpp"
+#include "furrow/gnss/enu.hpp"
 #include "furrow/lie/se3.hpp"
 
 namespace furrow::gnss {
@@ -121,6 +125,45 @@ inline GnssAlignment alignGnssToWorld(const std::vector<Vec3<double>>& p_A0,
   if (!(out.rms_m <= cfg.max_rms_m))
     return refuse("residual RMS " + std::to_string(out.rms_m) + " m above " + std::to_string(cfg.max_rms_m) + " m");
   out.ok = true;
+  return out;
+}
+
+/// The paper's A0: the ENU frame anchored at the first fix (in time) that was associated with a
+/// keyframe. Throws InvalidInput when the association has no links.
+inline LocalEnu anchorAtFirstLink(const std::vector<Fix>& fixes, const Association& assoc) {
+  if (assoc.links.empty()) throw InvalidInput("cannot anchor A0: no fix is associated with a keyframe");
+  const FixLink* first = &assoc.links.front();
+  for (const auto& l : assoc.links)
+    if (fixes.at(l.fix).t_ns < fixes.at(first->fix).t_ns) first = &l;
+  return LocalEnu::atFix(fixes.at(first->fix));
+}
+
+/// Pairs for alignGnssToWorld, in fix time order.
+struct AlignmentPairs {
+  std::vector<Vec3<double>> p_A0;    ///< fix positions in A0 [m]
+  std::vector<Vec3<double>> p_W;     ///< estimated antenna positions in W [m]
+  std::vector<std::size_t> fix;      ///< index of the fix of each pair
+};
+
+/// Build (fix in A0, antenna in W) pairs from an association: the body pose is the link's own
+/// (propagated association) or else its keyframe's `T_W_B_kf[link.keyframe]`; the antenna is at
+/// `t_B_A` [m] in the body frame. Throws InvalidInput on an out-of-range keyframe index.
+inline AlignmentPairs makeAlignmentPairs(const std::vector<Fix>& fixes, const Association& assoc,
+                                         std::span<const SE3<double>> T_W_B_kf, const Vec3<double>& t_B_A,
+                                         const LocalEnu& A0) {
+  std::vector<const FixLink*> links;
+  for (const auto& l : assoc.links) links.push_back(&l);
+  std::stable_sort(links.begin(), links.end(),
+                   [&](const FixLink* a, const FixLink* b) { return fixes.at(a->fix).t_ns < fixes.at(b->fix).t_ns; });
+  AlignmentPairs out;
+  for (const FixLink* l : links) {
+    if (!l->T_W_B && l->keyframe >= T_W_B_kf.size())
+      throw InvalidInput("alignment pairs: keyframe index " + std::to_string(l->keyframe) + " out of range");
+    const SE3<double>& T = l->T_W_B ? *l->T_W_B : T_W_B_kf[l->keyframe];
+    out.p_A0.push_back(A0.toEnu(fixes.at(l->fix)));
+    out.p_W.push_back(antennaPosition(T, t_B_A));
+    out.fix.push_back(l->fix);
+  }
   return out;
 }
 
