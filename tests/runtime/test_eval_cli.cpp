@@ -213,3 +213,39 @@ TEST_CASE("plot edge cases: far coordinates, one point, nothing to draw", "[eval
   CHECK_THROWS_AS(plotErrorOverTime({}, {}, s, "m", st, prefix + "_err"), furrow::InvalidInput);
   CHECK_THROWS_AS(plotTopView(one, {}, Plane::kXY, st, "/nonexistent/dir/plot"), furrow::Error);
 }
+
+TEST_CASE("furrow-eval with position-only ground truth, offsets and the aligned output", "[eval][cli]") {
+  // Rosario-style ground truth "t x y z" and a TUM estimate 0.55 s late, yawed by 30 deg.
+  std::string gt, est;
+  const double c = std::cos(M_PI / 6), s = std::sin(M_PI / 6);
+  char buf[160];
+  for (int i = 0; i < 200; ++i) {
+    const double t = 100.0 + 0.1 * i, x = 0.5 * i, y = 3.0 * std::sin(0.05 * i), z = 0.01 * i;
+    std::snprintf(buf, sizeof buf, "%.3f %.6f %.6f %.6f\n", t, x, y, z);
+    gt += buf;
+    std::snprintf(buf, sizeof buf, "%.3f %.6f %.6f %.6f 0 0 0 1\n", t + 0.55, c * x - s * y + 7, s * x + c * y - 1, z);
+    est += buf;
+  }
+  const std::string gt_path = write("gt_xyz.txt", gt), est_path = write("est_yaw.tum", est);
+  // Without the offset no stamps are within 10 ms (the nearest are 50 ms apart).
+  CHECK(run({"ape", "--ref", gt_path, "--est", est_path}).code == kExitDataError);
+  const std::string aligned = (tmpDir() / "aligned.tum").string();
+  const Run a = run({"ape", "--ref", gt_path, "--est", est_path, "--offset", "-0.55", "--align", "posyaw", "--n-align",
+                     "50", "--save-aligned", aligned, "--json"});
+  REQUIRE(a.code == 0);
+  CHECK(jsonNumber(a.out, "pairs") == 200);
+  CHECK(jsonNumber(a.out, "align_pairs") == 50);
+  CHECK(jsonNumber(a.out, "max") < 1e-5);
+  // The aligned estimate lies on the ground truth (first line: t = 100.55, at x = y = z = 0).
+  const std::string first = slurp(aligned).substr(0, slurp(aligned).find('\n'));
+  std::istringstream in(first);
+  double t = 0, x = 1, y = 1, z = 1;
+  in >> t >> x >> y >> z;
+  CHECK(t == Approx(100.55));
+  CHECK(std::abs(x) < 1e-5);
+  CHECK(std::abs(y) < 1e-5);
+  // RPE needs orientation in the ground truth: refused with a clear message.
+  const Run r = run({"rpe", "--ref", gt_path, "--est", est_path, "--offset", "-0.55", "--delta", "5"});
+  CHECK(r.code == kExitDataError);
+  CHECK(r.err.find("orientation") != std::string::npos);
+}
