@@ -34,6 +34,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (std::size_t i = 0; i < size; ++i)
     if (auto f = lx.feed(data[i])) take(*f, i);
   while (auto f = lx.drain()) take(*f, size);
+  if (lx.binaryPending()) std::abort();  // drain() must leave nothing behind
   as.flush();
   const auto& st = lx.stats();
   if (st.bytes != size || st.nmea_sentences + st.ubx_frames != frames) std::abort();

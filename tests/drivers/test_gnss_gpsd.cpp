@@ -18,6 +18,7 @@
 //       quality "none" so that the SLAM does not use it (u-blox: such fixes "should not be used").
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <map>
 
@@ -48,6 +49,7 @@ TEST_CASE("GNSS solutions agree with gpsd on every capture", "[gnss][gpsd]") {
   REQUIRE(fs::is_directory(dir));
   int logs = 0;
   std::size_t total_matched = 0;
+  double max_dlatlon_deg = 0, max_dhae_m = 0, max_dmsl_m = 0, max_dt_s = 0;
   for (const auto& entry : fs::directory_iterator(dir)) {
     if (entry.path().extension() != ".log") continue;
     ++logs;
@@ -85,6 +87,10 @@ TEST_CASE("GNSS solutions agree with gpsd on every capture", "[gnss][gpsd]") {
       REQUIRE(s.has_position);
       CHECK(std::abs(s.fix.lat_deg - *v.lat) <= 1e-7);
       CHECK(std::abs(s.fix.lon_deg - *v.lon) <= 1e-7);
+      max_dlatlon_deg = std::max({max_dlatlon_deg, std::abs(s.fix.lat_deg - *v.lat), std::abs(s.fix.lon_deg - *v.lon)});
+      max_dt_s = std::max(max_dt_s, std::abs(static_cast<double>(*s.fix.t_utc_ns - v.t_utc_ns)) * 1e-9);
+      if (s.has_h_ellipsoid && v.alt_hae) max_dhae_m = std::max(max_dhae_m, std::abs(s.fix.h_ellipsoid_m - *v.alt_hae));
+      if (s.fix.h_msl_m && v.alt_msl) max_dmsl_m = std::max(max_dmsl_m, std::abs(*s.fix.h_msl_m - *v.alt_msl));
       CHECK(s.has_h_ellipsoid == v.alt_hae.has_value());
       if (s.has_h_ellipsoid && v.alt_hae) CHECK(std::abs(s.fix.h_ellipsoid_m - *v.alt_hae) <= 1e-3);
       CHECK(s.fix.h_msl_m.has_value() == v.alt_msl.has_value());
@@ -116,4 +122,10 @@ TEST_CASE("GNSS solutions agree with gpsd on every capture", "[gnss][gpsd]") {
   }
   CHECK(logs == 20);
   CHECK(total_matched > 800);
+  // agreement down to gpsd's printed precision (9 decimals in degrees, 4 in metres, ms in time);
+  // run with -s to see the values
+  CHECK(max_dlatlon_deg <= 1e-9);
+  CHECK(max_dhae_m <= 1e-3);
+  CHECK(max_dmsl_m <= 1e-3);
+  CHECK(max_dt_s <= 0.5e-3);
 }

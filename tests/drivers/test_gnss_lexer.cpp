@@ -184,4 +184,5 @@ TEST_CASE("regression: a false UBX header inside another one near the end of the
   const auto c = lexAll(lx, s);
   CHECK(c.nmea.size() == 9);  // the sentence the headers were inserted into is lost
   CHECK(lx.idle());
+  CHECK_FALSE(lx.binaryPending());
 }

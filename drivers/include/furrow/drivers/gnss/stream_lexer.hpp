@@ -66,6 +66,13 @@ class StreamLexer {
   /// those of a UBX frame left incomplete), if any. Call until it returns nullopt.
   std::optional<Frame> drain();
 
+  /// True while a UBX frame is incomplete or bytes wait to be re-scanned (after `drain` has
+  /// returned nullopt this is false).
+  bool binaryPending() const {
+    return replay_n_ > 0 || state_ == State::kUbxHeader || state_ == State::kUbxPayload ||
+           state_ == State::kUbxCkA || state_ == State::kUbxCkB;
+  }
+
   /// True when no frame is in progress and nothing waits to be re-scanned.
   bool idle() const { return state_ == State::kHunt && replay_n_ == 0; }
 
