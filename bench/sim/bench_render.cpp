@@ -1,7 +1,8 @@
 // Rendering speed of furrow-sim at the Rosario resolution (672x376): one iteration renders a
 // rectified stereo pair (left and right, noise included) at a pose along the sequence, single
 // threaded (BM_StereoPair) and with the left/right images on two threads as furrow-sim does
-// (BM_StereoPairTwoThreads); plus PNG encoding of a pair (BM_EncodePair). The counter
+// (BM_StereoPairTwoThreads); plus PNG encoding of a pair (BM_EncodePair/level; furrow-sim's
+// default level 1 uses the Huffman-only strategy). The counter
 // `pairs_per_s` is the rate; the issue asks for at least 30 pairs/s.
 #include <benchmark/benchmark.h>
 
@@ -95,7 +96,9 @@ void BM_EncodePair(benchmark::State& state) {
   w.poses(100, T0, T1, rig, t);
   left.render({T0}, rig, t, 1, a);
   std::vector<uchar> buf;
-  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, static_cast<int>(state.range(0))};
+  const int level = static_cast<int>(state.range(0));
+  const std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, level, cv::IMWRITE_PNG_STRATEGY,
+                                   level <= 1 ? cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY : cv::IMWRITE_PNG_STRATEGY_DEFAULT};
   for (auto _ : state) {
     cv::imencode(".png", a, buf, params);
     cv::imencode(".png", a, buf, params);

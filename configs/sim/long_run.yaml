@@ -13,4 +13,4 @@ motion:
   standstill_every_m: 120
   standstill_s: 5
 output:
-  bag_compression: "lz4"
+  bag: false  # 22,500 stereo pairs: ~11 GB of raw images in a bag; use --set output.bag=true if needed

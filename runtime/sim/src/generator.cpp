@@ -198,7 +198,11 @@ GenerateReport generateSequence(const Scenario& sc, const std::string& out_dir, 
     std::ofstream csv0((mav / "cam0" / "data.csv").string()), csv1((mav / "cam1" / "data.csv").string());
     csv0 << "#timestamp [ns],filename\n";
     csv1 << "#timestamp [ns],filename\n";
-    const std::vector<int> png_params = {cv::IMWRITE_PNG_COMPRESSION, sc.output.png_compression};
+    // level 0-1: Huffman-only deflate (several times faster than LZ77 on noisy grey images)
+    const std::vector<int> png_params = {cv::IMWRITE_PNG_COMPRESSION, sc.output.png_compression,
+                                         cv::IMWRITE_PNG_STRATEGY,
+                                         sc.output.png_compression <= 1 ? cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY
+                                                                        : cv::IMWRITE_PNG_STRATEGY_DEFAULT};
     const SE3<double> T_F_W(traj.R_WF().inverse(), Vec3<double>::Zero());
     const auto t_render0 = std::chrono::steady_clock::now();
     int last_pct = -1;

@@ -170,8 +170,11 @@ void Renderer::renderGround(const SE3<double>& T_F_C, double t_s, float sun_ligh
       const float inv_dn = 1.0f / std::sqrt(dn2);
       const float dz_unit = d.z() * inv_dn;
       float lam = d.z() < -1e-6f ? -o.z() / d.z() : kInf;
+      // the primitives are drawn first: shade the ground or sky only where nothing is in front
+      if (zb[u] < kInf && lam >= zb[u]) continue;
       const float dist = lam * std::sqrt(dn2);
       if (lam == kInf || dist > 4000.0f) {
+        if (zb[u] < kInf) continue;
         // sky: gradient, sun glow, clouds, distant tree line
         const float e = std::max(dz_unit, 0.0f);
         float sky = sky_h + (sky_z - sky_h) * std::sqrt(e);
@@ -219,7 +222,7 @@ void Renderer::renderGround(const SE3<double>& T_F_C, double t_s, float sun_ligh
         // rows: darker moist soil under the canopy and its shadow
         const float qy = y * inv_sp;
         const float dq = fracRound(qy) * sp;
-        alb *= 1.0f - 0.25f * bump(dq, 50.0f);
+        alb *= 1.0f - 0.45f * bump(dq, 40.0f);
         const float qs = (y + shadow_off) * inv_sp;
         const float ds = fracRound(qs) * sp;
         const float cov = bump(ds, inv_c2);
@@ -302,9 +305,37 @@ void Renderer::drawQuad(const Quad& q, const Mat3<float>& R_CF, const Vec3<float
     float sd = ad.x() * xu0 + ad.y() * yv + ad.z();
     float td = bd.x() * xu0 + bd.y() * yv + bd.z();
     const float dnd = n.x() * dxu, dsd = ad.x() * dxu, dtd = bd.x() * dxu;
+    // Clip the row to the parallelogram: with k = u - u0, nd·s = S0 + S1·k and nd·t = T0 + T1·k
+    // are linear, so |s| <= 1, |t| <= 1 and λ > 0 are five linear inequalities in k.
+    const float sg = nC > 0.0f ? 1.0f : -1.0f;
+    const float D0 = sg * nd, D1 = sg * dnd;
+    const float S0 = nC * sd - aC * nd, S1 = nC * dsd - aC * dnd;
+    const float T0 = nC * td - bC * nd, T1 = nC * dtd - bC * dnd;
+    float klo = 0.0f, khi = static_cast<float>(u1 - u0);
+    auto clip = [&](float g0, float g1) {  // g0 + g1·k <= 0
+      if (g1 > 1e-12f) {
+        khi = std::min(khi, -g0 / g1);
+      } else if (g1 < -1e-12f) {
+        klo = std::max(klo, -g0 / g1);
+      } else if (g0 > 0.0f) {
+        khi = -1.0f;
+      }
+    };
+    clip(-D0, -D1);
+    clip(S0 - D0, S1 - D1);
+    clip(-S0 - D0, -S1 - D1);
+    clip(T0 - D0, T1 - D1);
+    clip(-T0 - D0, -T1 - D1);
+    if (khi < klo) continue;
+    // one pixel of margin each side: the exact per-pixel tests below decide
+    const int ka = std::max(0, static_cast<int>(klo) - 1);
+    const int kb = std::min(u1 - u0, static_cast<int>(khi) + 1);
+    nd += dnd * static_cast<float>(ka);
+    sd += dsd * static_cast<float>(ka);
+    td += dtd * static_cast<float>(ka);
     float* rad = rad_.data() + static_cast<std::size_t>(v) * w_;
     float* zb = z_.data() + static_cast<std::size_t>(v) * w_;
-    for (int u = u0; u <= u1; ++u, nd += dnd, sd += dsd, td += dtd) {
+    for (int u = u0 + ka; u <= u0 + kb; ++u, nd += dnd, sd += dsd, td += dtd) {
       if (nd * nC <= 0.0f) continue;
       const float lam = nC / nd;
       if (lam >= zb[u] || lam < kNear) continue;
@@ -351,7 +382,6 @@ void Renderer::renderRadiance(const SE3<double>& T_F_C, const Vec3<double>& rig_
   const float sun_vis = static_cast<float>(sunVisibility(t_s));
   const float sun_light = static_cast<float>(sc.light.sun_intensity) * sun_vis;
   const float amb = static_cast<float>(sc.light.ambient);
-  renderGround(T_F_C, t_s, sun_light);
 
   const SE3<double> T_C_F = T_F_C.inverse();
   const Mat3<float> R_CF = T_C_F.rotationMatrix().cast<float>();
@@ -460,6 +490,8 @@ void Renderer::renderRadiance(const SE3<double>& T_F_C, const Vec3<double>& rig_
           drawBlob(g);
         }
     }
+  // the ground and the sky last, only where no primitive is nearer (saves their shading)
+  renderGround(T_F_C, t_s, sun_light);
 }
 
 void Renderer::render(const std::vector<SE3<double>>& T_F_C, const Vec3<double>& rig_F, double t_s,

@@ -228,7 +228,7 @@ std::vector<ScenarioKey> scenarioKeys(Scenario& s) {
       key("output.bag", &o.bag, "-", "write sequence.bag"),
       key("output.bag_compression", &o.bag_compression, "-", "none, lz4 or bz2"),
       key("output.previews", &o.previews, "-", "write preview.png and trajectory.png"),
-      key("output.png_compression", &o.png_compression, "-", "PNG compression level 0-9"),
+      key("output.png_compression", &o.png_compression, "-", "PNG compression level 0-9 (0-1: fast Huffman-only)"),
       key("output.threads", &o.threads, "-", "render threads (1 or 2)"),
   };
 }

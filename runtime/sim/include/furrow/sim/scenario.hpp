@@ -23,7 +23,7 @@ struct FieldParams {
   double plant_spacing_m = 0.10;    ///< distance between plant clusters along a row
   double plant_height_min_m = 0.2;  ///< smallest plant height
   double plant_height_max_m = 0.6;  ///< tallest plant height
-  double canopy_width_m = 0.22;     ///< typical width of a plant's leaf cluster
+  double canopy_width_m = 0.16;     ///< typical width of a plant's leaf cluster
   int leaves_per_plant = 16;        ///< leaves of a full-size plant (scaled with height)
   double leaf_length_m = 0.09;      ///< typical leaf length
   double gap_probability = 0.03;    ///< probability that a plant is missing
