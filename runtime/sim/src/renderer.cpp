@@ -297,6 +297,7 @@ void Renderer::drawQuad(const Quad& q, const Mat3<float>& R_CF, const Vec3<float
   if (std::abs(nC) < 1e-9f * std::sqrt(n2)) return;  // seen edge-on
   const Vec3<float> ad = B.cross(n) / n2, bd = n.cross(A) / n2;  // dual basis
   const float aC = ad.dot(C), bC = bd.dot(C);
+  const float inv_nC = 1.0f / nC, kInvNear = 1.0f / kNear;
   const int shape = q.shape;
   for (int v = v0; v <= v1; ++v) {
     const float yv = (static_cast<float>(v) - cy_) / fy_;
@@ -336,9 +337,10 @@ void Renderer::drawQuad(const Quad& q, const Mat3<float>& R_CF, const Vec3<float
     float* rad = rad_.data() + static_cast<std::size_t>(v) * w_;
     float* zb = z_.data() + static_cast<std::size_t>(v) * w_;
     for (int u = u0 + ka; u <= u0 + kb; ++u, nd += dnd, sd += dsd, td += dtd) {
-      if (nd * nC <= 0.0f) continue;
-      const float lam = nC / nd;
-      if (lam >= zb[u] || lam < kNear) continue;
+      // depth test on the inverse depth w = 1/λ (linear in u): no division for hidden pixels
+      const float w = nd * inv_nC;
+      if (w <= 0.0f || w * zb[u] <= 1.0f || w > kInvNear) continue;
+      const float lam = 1.0f / w;
       const float s = lam * sd - aC, t = lam * td - bC;
       float val;
       switch (shape) {
@@ -400,7 +402,8 @@ void Renderer::renderRadiance(const SE3<double>& T_F_C, const Vec3<double>& rig_
     return true;
   };
   const float far_d = static_cast<float>(sc.camera.max_plant_distance_m);
-  const float lod_near = 7.0f, lod_mid = 14.0f, lod_group = 24.0f;
+  // level of detail: all leaves, then a quarter of them (larger), then one blob per 4 plants
+  const float lod_near = 7.0f, lod_mid = 14.0f;
   const auto& quads = field_.quads();
   const auto& plants = field_.plants();
 
@@ -429,16 +432,13 @@ void Renderer::renderRadiance(const SE3<double>& T_F_C, const Vec3<double>& rig_
     const Vec3<float> p_c = R_CF * p.centre + t_CF;
     if (!visible(p_c, p.radius)) return;
     const float dist = (p.centre - o).norm();
-    if (!edge && dist > lod_group) return;
-    if (!edge && dist > lod_mid) {
-      drawBlob(p);
-      return;
-    }
+    if (!edge && dist > lod_mid) return;  // drawn as part of a group blob
     std::uint32_t count = p.count;
     float scale = 1.0f;
     if (!edge && dist > lod_near) {
       count = std::max<std::uint32_t>(1, (p.count + 3) / 4);
-      scale = std::sqrt(static_cast<float>(p.count) / static_cast<float>(count));
+      // fewer, larger leaves; 0.8 keeps the covered area (and overdraw) below the full plant's
+      scale = 0.8f * std::sqrt(static_cast<float>(p.count) / static_cast<float>(count));
     }
     for (std::uint32_t i = 0; i < count; ++i) {
       const Quad& q = quads[p.first + i];
@@ -479,13 +479,13 @@ void Renderer::renderRadiance(const SE3<double>& T_F_C, const Vec3<double>& rig_
                            static_cast<float>(field_.y0() + (j + 0.5) * cs), 0.3f);
       if (!visible(R_CF * cc + t_CF, cell_r)) continue;
       const float dc = (cc - o).head<2>().norm();
-      if (dc < lod_group + cell_r)
+      if (dc < lod_mid + cell_r)
         for (const std::uint32_t id : field_.cell(i, j)) drawPlant(plants[id], false);
-      if (dc > lod_group - cell_r)
+      if (dc > lod_mid - cell_r)
         for (const std::uint32_t id : field_.groupCell(i, j)) {
           const Plant& g = field_.groups()[id];
           const float dist = (g.centre - o).norm();
-          if (dist <= lod_group || dist > far_d) continue;
+          if (dist <= lod_mid || dist > far_d) continue;
           if (!visible(R_CF * g.centre + t_CF, g.radius)) continue;
           drawBlob(g);
         }
