@@ -20,21 +20,21 @@
 ///   α_k    = ΔR_k+½ ā                    (specific force at mid-interval, frame i),
 ///   Δv_k+1 = Δv_k + α_k δt,              Δp_k+1 = Δp_k + Δv_k δt + ½ α_k δt².
 ///
-/// Each step is exact to O(δt³) for C² motion, so the deltas are accurate to O(δt²) over a
+/// For smooth motion each step's error is O(δt³), so the deltas are accurate to O(δt²) over a
 /// fixed window (Forster's Euler scheme uses ΔR_k instead of ΔR_k+½ for α and is O(δt) in Δv, Δp).
 ///
 /// **Covariance** of the error [δφ, δv, δp] (order of the inertial residual; ΔR̃ = ΔR Exp(δφ),
-/// Δṽ = Δv + δv, Δp̃ = Δp + δp, eq. 37) propagates as Σ_k+1 = A Σ_k Aᵀ + B_g Q_g B_gᵀ + B_a Q_a B_aᵀ
-/// (Forster 2017, Appendix A, adapted to the mid-point scheme), with Q = σ_c²/δt · I (discrete white noise, see
-/// imu_sample.hpp) and, writing E_h = Exp(½ ω̄ δt), E = Exp(ω̄ δt), M = -ΔR_k+½ [ā]× E_hᵀ,
+/// Δṽ = Δv + δv, Δp̃ = Δp + δp) propagates as Σ_k+1 = A Σ_k Aᵀ + B_g Q_g B_gᵀ + B_a Q_a B_aᵀ
+/// (Forster 2017, Appendix A, adapted to the mid-point scheme), with Q = σ_c²/δt · I (discrete
+/// white noise, see imu_sample.hpp) and, writing E_h = Exp(½ ω̄ δt), E = Exp(ω̄ δt), M = -ΔR_k+½ [ā]× E_hᵀ,
 ///
 ///   A = [ Eᵀ       0     0 ]     B_g = [ -J_r(ω̄ δt) δt               ]     B_a = [ 0             ]
 ///       [ M δt     I     0 ]           [ ΔR_k+½ [ā]× J_r(½ω̄ δt) δt²/2 ]           [ -ΔR_k+½ δt    ]
 ///       [ M δt²/2  I δt  I ]           [ ΔR_k+½ [ā]× J_r(½ω̄ δt) δt³/4 ]           [ -ΔR_k+½ δt²/2 ]
 ///
 /// **Bias Jacobians** are the exact derivatives of the discrete scheme w.r.t. b̄ (the same
-/// recursions with B_g, B_a as the per-step inputs; Forster 2017, Appendix B, adapted), and give the first-order
-/// update (eq. 44)
+/// recursions with B_g, B_a as the per-step inputs; Forster 2017, Appendix B, adapted), and give
+/// the first-order update (eq. 44)
 ///
 ///   ΔR(b) ≈ ΔR(b̄) Exp(∂ΔR/∂b_g δb_g),
 ///   Δv(b) ≈ Δv(b̄) + ∂Δv/∂b_g δb_g + ∂Δv/∂b_a δb_a,
