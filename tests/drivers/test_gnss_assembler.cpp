@@ -224,3 +224,19 @@ TEST_CASE("NAV-STATUS sets quality and mode when there is no NAV-PVT", "[gnss][e
   REQUIRE(h.out.size() == 2);
   CHECK(h.out[1].fix.quality == FixQuality::kNone);
 }
+
+TEST_CASE("regression (fuzzer): absurd UBX dates give no UTC time instead of an overflow", "[gnss][epoch]") {
+  // fuzz_lexer found NAV-PVT year 65535 overflowing int64 nanoseconds (UBSan: signed overflow)
+  Harness h;
+  h.feed(ubxFrame(0x01, 0x07, navPvt(1000, 65535, 12, 31, 23, 59, 59, 0, 3, 0x01, 1, 2, 3, 4, 14, 21)));
+  h.feed(ubxFrame(0x01, 0x07, navPvt(2000, 2022, 13, 1, 0, 0, 0, 0, 3, 0x01, 1, 2, 3, 4, 14, 21)));   // month 13
+  h.feed(ubxFrame(0x01, 0x07, navPvt(3000, 2022, 1, 1, 99, 0, 0, 0, 3, 0x01, 1, 2, 3, 4, 14, 21)));    // hour 99
+  h.feed(ubxFrame(0x01, 0x07, navPvt(4000, 2022, 1, 1, 0, 0, 1, 0, 3, 0x01, 1, 2, 3, 4, 14, 21)));     // fine
+  h.as.flush();
+  REQUIRE(h.out.size() == 4);
+  CHECK_FALSE(h.out[0].fix.t_utc_ns);
+  CHECK_FALSE(h.out[1].fix.t_utc_ns);
+  CHECK_FALSE(h.out[2].fix.t_utc_ns);
+  REQUIRE(h.out[3].fix.t_utc_ns);
+  CHECK(*h.out[3].fix.t_utc_ns == daysFromCivil(2022, 1, 1) * kDay + 1000000000LL);
+}

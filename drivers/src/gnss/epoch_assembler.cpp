@@ -164,7 +164,8 @@ void EpochAssembler::add(const Frame& f, std::int64_t t_host_ns) {
     }
     std::optional<std::int64_t> tod;
     if constexpr (std::is_same_v<std::decay_t<decltype(*parsed)>, ubx::NavPvt>) {
-      if (parsed->validTime()) {
+      if (parsed->validTime() && parsed->hour < 24 && parsed->min < 60 && parsed->sec <= 60 &&
+          std::abs(parsed->nano_ns) <= 1000000000) {
         std::int64_t t = ((parsed->hour * 60LL + parsed->min) * 60LL + parsed->sec) * 1000000000LL +
                          parsed->nano_ns;
         tod = ((t % kNsPerDay) + kNsPerDay) % kNsPerDay;
@@ -195,22 +196,27 @@ void EpochAssembler::emit() {
   Solution s = build();
   // UTC date: this epoch's own, else the last one carried over (advanced past midnight)
   std::optional<std::int64_t> days;
-  if (e_.pvt && e_.pvt->validDate() && e_.pvt->validTime() && e_.pvt->month >= 1 && e_.pvt->month <= 12 &&
-      e_.pvt->day >= 1 && e_.pvt->day <= 31) {
+  // dates outside 1980..2199 are corrupt (and would overflow int64 nanoseconds past 2262)
+  auto plausible = [](int y, int m, int d) { return y >= 1980 && y < 2200 && m >= 1 && m <= 12 && d >= 1 && d <= 31; };
+  if (e_.pvt && e_.pvt->validDate() && e_.pvt->validTime() && plausible(e_.pvt->year, e_.pvt->month, e_.pvt->day) &&
+      e_.pvt->hour < 24 && e_.pvt->min < 60 && e_.pvt->sec <= 60 && std::abs(e_.pvt->nano_ns) <= 1000000000) {
     const auto& p = *e_.pvt;
     const std::int64_t d = daysFromCivil(p.year, p.month, p.day);
     s.fix.t_utc_ns = d * kNsPerDay + ((p.hour * 60LL + p.min) * 60LL + p.sec) * 1000000000LL + p.nano_ns;
     days = d;
-  } else if (e_.rmc && e_.rmc->day && e_.rmc->month && e_.rmc->year) {
+  } else if (e_.rmc && e_.rmc->day && e_.rmc->month && e_.rmc->year &&
+             plausible(*e_.rmc->year, *e_.rmc->month, *e_.rmc->day)) {
     days = daysFromCivil(*e_.rmc->year, *e_.rmc->month, *e_.rmc->day);
-  } else if (e_.zda && e_.zda->day && e_.zda->month && e_.zda->year) {
+  } else if (e_.zda && e_.zda->day && e_.zda->month && e_.zda->year &&
+             plausible(*e_.zda->year, *e_.zda->month, *e_.zda->day)) {
     days = daysFromCivil(*e_.zda->year, *e_.zda->month, *e_.zda->day);
   }
   if (days) {
     day_count_ = days;
     date_tod_ns_ = e_.tod_ns;
   } else if (day_count_ && e_.tod_ns && date_tod_ns_) {
-    if (*e_.tod_ns + kNsPerDay / 2 < *date_tod_ns_) ++*day_count_;  // crossed midnight
+    if (*e_.tod_ns + kNsPerDay / 2 < *date_tod_ns_ && *day_count_ < daysFromCivil(2200, 1, 1))
+      ++*day_count_;  // crossed midnight
     date_tod_ns_ = e_.tod_ns;
   }
   if (!s.fix.t_utc_ns && day_count_ && e_.tod_ns) s.fix.t_utc_ns = *day_count_ * kNsPerDay + *e_.tod_ns;
