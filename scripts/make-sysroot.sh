@@ -72,6 +72,8 @@ packages=$pkg_list"
 
 stamp="$dir/.furrow-sysroot-stamp"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$stamp_text" ]; then
+  # A sysroot cached before /dev was dropped (see below): drop it now.
+  [ -d "$dir/dev" ] && rm -rf "$dir/dev"
   echo "make-sysroot.sh: reusing $dir" >&2
   echo "$dir"
   exit 0
@@ -122,6 +124,10 @@ case "$deb_arch" in
   armhf) interp=lib/ld-linux-armhf.so.3 ;;
 esac
 [ -e "$tmp/$interp" ] || { echo "make-sysroot.sh: dynamic loader /$interp missing in the sysroot" >&2; exit 1; }
+# No /dev: qemu-user -L looks paths up in the sysroot first, and mmdebstrap's device nodes there
+# (without a devpts under dev/pts) make openpty() and the like fail for the emulated tests;
+# without it they fall through to the build machine's /dev. A build needs no device nodes.
+rm -rf "$tmp/dev"
 # Keep the sysroot small: documentation, locales and apt's download cache are not needed.
 rm -rf "$tmp/usr/share/doc" "$tmp/usr/share/man" "$tmp/usr/share/locale" "$tmp/var/cache/apt/archives"/*.deb
 
