@@ -7,6 +7,7 @@
 #       (Debian's /usr/<triple>, libc only) is used and nothing else is found.
 #   FURROW_TARGET_CPU  e.g. cortex-a72 (Raspberry Pi 4), cortex-a76 (Pi 5), cortex-a78ae
 #       (Jetson Orin): passed as -mcpu=. Default: the compiler's generic baseline.
+#   FURROW_FP_CONTRACT  off (default: same floating-point results as x86-64) or fast (FMA).
 #
 # The compilers are the triple-prefixed GCC found on PATH (no absolute paths here); the
 # emulator for try_run and ctest is qemu-user with -L <sysroot>.
@@ -38,7 +39,7 @@ else()
   set(_furrow_runtime_root "/usr/${FURROW_CROSS_TRIPLE}")
 endif()
 # try_compile projects re-read this file: hand them the same inputs.
-list(APPEND CMAKE_TRY_COMPILE_PLATFORM_VARIABLES FURROW_SYSROOT FURROW_TARGET_CPU)
+list(APPEND CMAKE_TRY_COMPILE_PLATFORM_VARIABLES FURROW_SYSROOT FURROW_TARGET_CPU FURROW_FP_CONTRACT)
 
 # ---- what is searched where ------------------------------------------------------------------
 # Programs (compilers, qemu, pkg-config) come from the build machine; libraries, headers and
@@ -63,9 +64,20 @@ if(NOT CMAKE_C_COMPILER)
     set(CMAKE_C_COMPILER "${FURROW_CROSS_CC}")
   endif()
 endif()
+# Floating-point contraction: GCC fuses a*b + c into one FMA instruction wherever the target has
+# one (every aarch64 core; armhf with -mcpu of a VFPv4 core), while the x86-64 baseline has none.
+# Fused results differ from the x86-64 build's in the last bits, so code paths that are
+# bit-identical there (and tests comparing them with ==) differ on ARM. Default `off`: every
+# operation rounded as written, the same numbers as the x86-64 build. `-DFURROW_FP_CONTRACT=fast`
+# lets the compiler fuse (a little faster and more accurate on the target).
+if(NOT FURROW_FP_CONTRACT)
+  set(FURROW_FP_CONTRACT off)
+endif()
+set(CMAKE_CXX_FLAGS_INIT "-ffp-contract=${FURROW_FP_CONTRACT}")
+set(CMAKE_C_FLAGS_INIT "-ffp-contract=${FURROW_FP_CONTRACT}")
 if(FURROW_TARGET_CPU)
-  set(CMAKE_CXX_FLAGS_INIT "-mcpu=${FURROW_TARGET_CPU}")
-  set(CMAKE_C_FLAGS_INIT "-mcpu=${FURROW_TARGET_CPU}")
+  string(APPEND CMAKE_CXX_FLAGS_INIT " -mcpu=${FURROW_TARGET_CPU}")
+  string(APPEND CMAKE_C_FLAGS_INIT " -mcpu=${FURROW_TARGET_CPU}")
 endif()
 
 # ---- linking against the sysroot -------------------------------------------------------------
