@@ -40,6 +40,12 @@ void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
 void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
 
+// Under AddressSanitizer, memory that a sanitizer-intercepted allocation function hands out can
+// reach the malloc/free replacements above (Catch's registry frees such objects at exit), which
+// ASan reports as an alloc-dealloc mismatch. That pairing is this counting harness's own, not
+// the solver's; keep ASan's other checks and turn only that one off for this executable.
+extern "C" __attribute__((used)) const char* __asan_default_options() { return "alloc_dealloc_mismatch=0"; }
+
 using namespace furrow;
 using namespace furrow::solver;
 using namespace furrow::test;
