@@ -1,17 +1,29 @@
-# The SLAM pipeline (library furrow::slam): dataset readers, rig configuration, front end,
-# local mapping. Grows with the stereo-inertial runtime issue.
+# The SLAM pipeline (library furrow::slam): sensor sources and dataset readers, rig
+# configuration, front end, tracking, local mapping, GNSS fusion; the furrow-slam tool.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(yaml-cpp REQUIRED)
 
-add_library(furrow_slam STATIC
-  src/asl_dataset.cpp
-  src/config.cpp
-  src/orb_extractor.cpp
-  src/stereo_matcher.cpp)
+# Every src/*.cpp is part of the library, except the ROS1 bag reader (below: C++17, rosbag).
+file(GLOB furrow_slam_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(FILTER furrow_slam_sources EXCLUDE REGEX "/bag_[^/]*\\.cpp$")
+add_library(furrow_slam STATIC ${furrow_slam_sources})
 add_library(furrow::slam ALIAS furrow_slam)
 target_include_directories(furrow_slam PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(furrow_slam PUBLIC furrow::core ${OpenCV_LIBS} PRIVATE yaml-cpp)
 target_include_directories(furrow_slam SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+find_package(Threads REQUIRED)
+target_link_libraries(furrow_slam PUBLIC Threads::Threads)
 furrow_target_options(furrow_slam)
+
+# ROS1 bag reading (Rosario dataset): see src/bag_source.cpp.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bag.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/bag.cmake)
+endif()
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/furrow_slam.cpp)
+  add_executable(furrow-slam tools/furrow_slam.cpp)
+  target_link_libraries(furrow-slam PRIVATE furrow_slam)
+  furrow_target_options(furrow-slam)
+endif()
 
 target_link_libraries(furrow_runtime INTERFACE furrow_slam)

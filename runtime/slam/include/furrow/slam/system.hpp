@@ -1,0 +1,103 @@
+#pragma once
+/// @file
+/// The GNSS-stereo-inertial SLAM system: the one object a dataset player or the live runtime
+/// feeds, in time order, with IMU samples, rectified stereo pairs and GNSS fixes.
+///
+///     slam::System slam(rig, options, &log);
+///     while (auto e = source.next()) slam.add(*e);   // tracking runs inside add(stereo)
+///     slam.finish();                                 // waits for local mapping
+///
+/// Threads: tracking runs on the caller's thread inside `add(StereoImages)`; local mapping
+/// (keyframe insertion, map points, the local inertial BA) runs on its own thread. With
+/// `deterministic = true` tracking waits for the mapper after each new keyframe, so the same
+/// input gives the same output; otherwise the mapper's BA is interrupted by new keyframes (as
+/// on a robot).
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+#include "furrow/slam/config.hpp"
+#include "furrow/slam/run_log.hpp"
+#include "furrow/slam/sensor_source.hpp"
+#include "furrow/state/nav_state.hpp"
+
+namespace furrow::slam {
+
+/// How GNSS is used (Cremona et al. 2023 compare the three).
+enum class FusionMode : std::uint8_t {
+  kVi,     ///< stereo-inertial only, GNSS ignored (the paper's ORB-SLAM3 column)
+  kLoose,  ///< stereo-inertial, then a separate pose graph with GNSS (VINS-Fusion style)
+  kTight,  ///< GNSS position factors inside the local inertial BA (the paper's method)
+};
+const char* toString(FusionMode m);
+/// Parses "vi", "loose", "tight"; throws InvalidInput otherwise.
+FusionMode parseFusionMode(const std::string& s);
+
+/// Tracking state of the last frame.
+enum class TrackingState : std::uint8_t {
+  kWaitingForImu,  ///< no IMU data yet to start from
+  kOk,             ///< tracked against the map
+  kImuOnly,        ///< visual tracking lost, pose predicted with the IMU
+  kLost,           ///< lost for too long: the map is reset or a new one started
+};
+const char* toString(TrackingState s);
+
+struct SystemOptions {
+  FusionMode mode = FusionMode::kVi;
+  /// Tracking waits for local mapping after each keyframe (reproducible output).
+  bool deterministic = true;
+};
+
+/// The estimate of one processed frame.
+struct FramePose {
+  TimeNs t_ns = 0;
+  NavStated state;       ///< body (IMU) state in the world frame W of its map
+  int map_id = 0;        ///< increments at every reset / new map
+  TrackingState tracking = TrackingState::kWaitingForImu;
+  bool keyframe = false;
+};
+
+class System {
+ public:
+  System(const RigConfig& rig, const SystemOptions& options, RunLog* log = nullptr);
+  ~System();
+  System(const System&) = delete;
+  System& operator=(const System&) = delete;
+
+  /// Feeds one event (dispatches on its type). Events must come in time order; an event older
+  /// than the last one of its sensor is logged and dropped.
+  void add(const SensorEvent& e);
+  void addImu(const imu::ImuSampled& s);
+  /// Tracks one stereo pair; returns its estimate (also passed to `on_frame`).
+  FramePose addStereo(const StereoImages& images);
+  void addGnss(const gnss::Fix& fix);
+
+  /// Waits until local mapping has processed every queued keyframe (and, in loose mode, runs
+  /// the final global optimisation).
+  void finish();
+
+  /// Called on the tracking thread after every processed frame.
+  std::function<void(const FramePose&)> on_frame;
+
+  /// Every processed frame (the estimate when it was tracked).
+  const std::vector<FramePose>& frames() const;
+  /// The keyframes of all maps with their current (optimised) states, in time order.
+  std::vector<FramePose> keyframes() const;
+  /// The output trajectory of the mode: `vi`/`tight` the tracked frames (kLoose: the fused
+  /// trajectory after `finish()`), in time order.
+  std::vector<FramePose> trajectory() const;
+
+  struct Stats {
+    std::int64_t frames = 0, keyframes = 0, map_points = 0, resets = 0;
+    std::int64_t gnss_fixes = 0, gnss_used = 0, gnss_discarded = 0;
+    bool imu_initialised = false;
+  };
+  Stats stats() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace furrow::slam
