@@ -443,3 +443,33 @@ TEST_CASE("BagSource: a bag with an unknown image encoding throughout reports ev
     CHECK(p.message.find("yuv.bag") != std::string::npos);
   }
 }
+
+TEST_CASE("BagSource: a bag damaged inside a chunk loses that chunk's messages, and goes on", "[bag][errors]") {
+  const fs::path d = tempDir("damaged");
+  const fs::path path = d / "damaged.bag";
+  std::string bytes;
+  {
+    std::ifstream in(smokeSequence() / "sequence.bag", std::ios::binary);
+    bytes.assign((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  }
+  // 4 KiB of garbage in the middle of the (LZ4-compressed) chunks; the index is intact
+  for (std::size_t i = bytes.size() / 2; i < bytes.size() / 2 + 4096; ++i) bytes[i] = char(0x5a);
+  std::ofstream(path, std::ios::binary).write(bytes.data(), std::streamsize(bytes.size()));
+  BagSource src(path);
+  const Collected c = collect(src);
+  CHECK(c.ordered);
+  REQUIRE_FALSE(c.problems.empty());
+  for (const auto& p : c.problems) {
+    INFO(p.message);
+    CHECK(p.message.find("damaged.bag") != std::string::npos);
+    CHECK(p.message.find("cannot be read") != std::string::npos);
+    CHECK(p.t_ns > kT0);
+  }
+  // some pairs are lost, the ones after the damage are delivered up to the last one (t0 + 5 s)
+  CHECK(c.frames.size() < 76);
+  CHECK(c.frames.size() > 60);
+  REQUIRE_FALSE(c.frames.empty());
+  CHECK(c.frames.back().t_ns == kT0 + 5'000'000'000);
+  CHECK(c.imu.size() < 711);
+  CHECK(c.imu.back().t_ns >= kT0 + 5'000'000'000);
+}

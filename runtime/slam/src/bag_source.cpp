@@ -335,9 +335,8 @@ struct BagSource::Impl {
           break;
         }
       }
-    } catch (const rosbag::BagException& e) {
-      throw InvalidInput(where() + ": cannot read the message of " + topic + " recorded at " + seconds(t_record) +
-                         ": " + e.what());
+    } catch (const rosbag::BagException& e) {  // a damaged chunk: its messages are lost, the rest is read
+      problem(t_record, topic, std::string("message cannot be read from the bag: ") + e.what());
     } catch (const std::exception& e) {  // deserialisation: stream overrun, absurd lengths
       problem(t_record, topic, std::string("message cannot be deserialised: ") + e.what());
     }
@@ -467,12 +466,8 @@ std::optional<SensorEvent> BagSource::next() {
       s.expireImages(0, true);
       continue;
     }
-    try {
-      s.readOne();
-      ++s.it;
-    } catch (const rosbag::BagException& e) {
-      throw InvalidInput(s.where() + ": cannot read on: " + e.what());
-    }
+    s.readOne();
+    ++s.it;
     s.expireImages(s.completeNs(), false);
   }
 }

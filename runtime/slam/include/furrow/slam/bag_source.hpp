@@ -55,8 +55,9 @@
 /// **Errors.** A missing file, a file that is not a readable ROS1 bag (corrupt, truncated,
 /// unindexed), a configured topic with another message type, or a bag that has none of the
 /// configured topics throws `furrow::InvalidInput` naming the bag (and the topic). A message that
-/// cannot be deserialised becomes a `SourceProblem`; a chunk that cannot be read while streaming
-/// throws `furrow::InvalidInput` naming the bag.
+/// cannot be read while streaming (a damaged chunk: decompression or record errors) or cannot be
+/// deserialised becomes a `SourceProblem` naming the bag, the topic and the record time, and the
+/// stream goes on with the next message.
 
 #include <cstdint>
 #include <filesystem>
