@@ -9,7 +9,8 @@
 #   --core  the minimal set for furrow::core and its tests (libc, libstdc++, Eigen,
 #           GeographicLib, Catch2)
 #   --full  (default) also what the drivers and the runtime link: libgpiod, OpenCV (all of
-#           libopencv-dev: its CMake package needs every module present), yaml-cpp, cairo
+#           libopencv-dev: its CMake package needs every module present), yaml-cpp, cairo,
+#           ROS1 bag storage and sensor_msgs (furrow-sim's bag writer, furrow_slam's BagSource)
 #
 # Extra packages: FURROW_SYSROOT_EXTRA_PACKAGES="libfoo-dev libbar-dev".
 # Mirror: FURROW_DEBIAN_MIRROR (default http://deb.debian.org/debian).
@@ -24,7 +25,7 @@
 # never leaves a half-made sysroot behind. The last line on stdout is the sysroot's path.
 set -euo pipefail
 
-usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 
 arch=""
 dir=""
@@ -60,6 +61,9 @@ if [ "$set_name" = "full" ]; then
   # OpenCV's CMake package (OpenCVConfig.cmake) is in libopencv-dev, which pulls in every
   # module: the per-module -dev packages alone cannot be found by find_package(OpenCV).
   pkgs+=(libgpiod-dev libopencv-dev libyaml-cpp-dev libcairo2-dev)
+  # ROS1 bags (the Rosario dataset's format); rosbag/bag.h also needs the pluginlib,
+  # class_loader, rcpputils, rcutils and ament_index_cpp headers.
+  pkgs+=(librosbag-storage-dev libsensor-msgs-dev librcpputils-dev libament-index-cpp-dev)
 fi
 # shellcheck disable=SC2206
 pkgs+=(${FURROW_SYSROOT_EXTRA_PACKAGES:-})
