@@ -65,7 +65,8 @@ RosImage image(TimeNs t_ns, const std::string& encoding, int channels, std::uint
   m.data.assign(std::size_t(m.step) * m.height, 7);
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 4; ++c)
-      for (int k = 0; k < channels; ++k) m.data[std::size_t(r) * m.step + std::size_t(c * channels + k)] = std::uint8_t(10 * r + 3 * c + 50 * k);
+      for (int k = 0; k < channels; ++k)
+        m.data[std::size_t(r) * m.step + std::size_t(c * channels + k)] = std::uint8_t(10 * r + 3 * c + 50 * k);
   return m;
 }
 
@@ -264,8 +265,9 @@ TEST_CASE("BagSource: wrong topics, wrong types and bad options are InvalidInput
     w.write("/imu", rosTime(kT0), image(kT0, "mono8", 1));  // an Image on the IMU topic
     w.close();
   }
-  CHECK_THAT(invalidInputMessage([&] { BagSource(d / "wrong_type.bag"); }), Catch::Matchers::Contains("/imu") && Catch::Matchers::Contains("sensor_msgs/Imu") &&
-                           Catch::Matchers::Contains("wrong_type.bag"));
+  CHECK_THAT(invalidInputMessage([&] { BagSource(d / "wrong_type.bag"); }),
+             Catch::Matchers::Contains("/imu") && Catch::Matchers::Contains("sensor_msgs/Imu") &&
+                 Catch::Matchers::Contains("wrong_type.bag"));
   BagSourceOptions o;
   o.imu_topic = "/imu0";
   CHECK_NOTHROW(BagSource(d / "wrong_type.bag", o));  // /imu is then not read
@@ -273,12 +275,14 @@ TEST_CASE("BagSource: wrong topics, wrong types and bad options are InvalidInput
   o.left_topic = "/cam0/image_raw";
   o.right_topic = "/cam1/image_raw";
   o.gnss_topic = "/fix";
-  CHECK_THAT(invalidInputMessage([&] { BagSource(d / "wrong_type.bag", o); }), Catch::Matchers::Contains("none of the topics") &&
-                           Catch::Matchers::Contains("/stereo/left/image_raw (sensor_msgs/Image)"));
+  CHECK_THAT(invalidInputMessage([&] { BagSource(d / "wrong_type.bag", o); }),
+             Catch::Matchers::Contains("none of the topics") &&
+                 Catch::Matchers::Contains("/stereo/left/image_raw (sensor_msgs/Image)"));
   o = BagSourceOptions{};
   o.right_topic = "/cam1/image_raw";
   o.imu_topic = "";
-  CHECK_THAT(invalidInputMessage([&] { BagSource(d / "wrong_type.bag", o); }), Catch::Matchers::Contains("only one of"));
+  CHECK_THAT(invalidInputMessage([&] { BagSource(d / "wrong_type.bag", o); }),
+             Catch::Matchers::Contains("only one of"));
 
   o = BagSourceOptions{};
   o.imu_topic = "";
@@ -325,7 +329,8 @@ TEST_CASE("BagSource: encodings, stamps, NavSatFix mapping and malformed message
     nan_fix.latitude = std::nan("");
     w.write("/gps/fix", rosTime(kT0 + 150 * kMs), nan_fix);
     w.write("/gps/fix", rosTime(kT0 + 160 * kMs),
-            fixMsg(kT0 + 160 * kMs, RosStatus::STATUS_FIX, RosFix::COVARIANCE_TYPE_KNOWN, {1, 0, 0, 0, -1, 0, 0, 0, 1}));
+            fixMsg(kT0 + 160 * kMs, RosStatus::STATUS_FIX, RosFix::COVARIANCE_TYPE_KNOWN,
+                   {1, 0, 0, 0, -1, 0, 0, 0, 1}));  // not positive definite
     w.write("/gps/fix", rosTime(kT0 + 170 * kMs),
             fixMsg(kT0 + 170 * kMs, 7, RosFix::COVARIANCE_TYPE_UNKNOWN, {}));
     // t0+200 ms: a left image whose data is short, a good right one

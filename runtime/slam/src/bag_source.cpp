@@ -243,7 +243,7 @@ struct BagSource::Impl {
     auto& other = pending[o];
     auto best = other.end();
     for (auto p = other.begin(); p != other.end(); ++p) {
-      const TimeNs d = p->t_ns > t_ns ? p->t_ns - t_ns : t_ns - p->t_ns;
+      const TimeNs d = std::abs(p->t_ns - t_ns);
       if (d <= opt.max_pair_dt_ns && (best == other.end() || d < std::abs(best->t_ns - t_ns))) best = p;
     }
     if (best == other.end()) {
@@ -295,10 +295,9 @@ struct BagSource::Impl {
     const std::string topic = m.getTopic();
     const TimeNs t_record = toNs(m.getTime());
     newest_ns = std::max(newest_ns, t_record);
-    const auto k = kinds.find(topic);
-    if (k == kinds.end()) return;  // the view only holds configured topics
+    const Kind kind = kinds.at(topic);  // the view holds the configured topics only
     try {
-      switch (k->second) {
+      switch (kind) {
         case Kind::kLeft:
         case Kind::kRight: {
           const auto msg = m.instantiate<RosImage>();
@@ -307,7 +306,7 @@ struct BagSource::Impl {
           newest_ns = std::max(newest_ns, t);
           PendingImage img;
           img.grey = toGrey(*msg, img.error);
-          image(k->second, t, std::move(img));
+          image(kind, t, std::move(img));
           break;
         }
         case Kind::kImu: {
@@ -381,7 +380,8 @@ BagSource::BagSource(const std::filesystem::path& bag, const BagSourceOptions& o
   }
 
   const std::pair<const std::string*, Kind> wanted[] = {
-      {&o.left_topic, Kind::kLeft}, {&o.right_topic, Kind::kRight}, {&o.imu_topic, Kind::kImu}, {&o.gnss_topic, Kind::kGnss}};
+      {&o.left_topic, Kind::kLeft}, {&o.right_topic, Kind::kRight},
+      {&o.imu_topic, Kind::kImu},   {&o.gnss_topic, Kind::kGnss}};
   std::vector<std::string> query;
   try {
     rosbag::View all(s.bag);
@@ -423,7 +423,8 @@ BagSource::BagSource(const std::filesystem::path& bag, const BagSourceOptions& o
     for (const auto& t : s.topics) list += (list.empty() ? "" : ", ") + t.name + " (" + t.datatype + ")";
     throw InvalidInput(s.where() + " has none of the topics " + o.left_topic + ", " + o.right_topic +
                        (o.imu_topic.empty() ? "" : ", " + o.imu_topic) +
-                       (o.gnss_topic.empty() ? "" : ", " + o.gnss_topic) + "; it has: " + (list.empty() ? "none" : list));
+                       (o.gnss_topic.empty() ? "" : ", " + o.gnss_topic) +
+                       "; it has: " + (list.empty() ? "none" : list));
   }
   if (s.kinds.count(o.left_topic) != s.kinds.count(o.right_topic))
     throw InvalidInput(s.where() + " has only one of the image topics " + o.left_topic + " and " + o.right_topic);

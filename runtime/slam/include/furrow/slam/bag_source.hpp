@@ -21,7 +21,8 @@
 /// time seen (the larger of the newest record time and the newest header stamp) is more than
 /// `reorder_window_ns + 2·max_pair_dt_ns` past it. Stamps that lag their record time by up to the
 /// window (driver latency) therefore come out in order; an event that would still go back in time
-/// is replaced by a `SourceProblem` (the contract of `SensorSource`). Memory stays bounded by the
+/// is replaced by a `SourceProblem` stamped with the last delivered time (so that the stream stays
+/// non-decreasing; its message gives the event's own stamp). Memory stays bounded by the
 /// window: the bag is streamed chunk by chunk, never loaded whole.
 ///
 /// **Images** with encoding `mono8`, `bgr8`, `rgb8`, `bgra8` or `rgba8` are converted to 8-bit
