@@ -253,6 +253,7 @@ TEST_CASE("BagSource: a missing, truncated or foreign file is InvalidInput namin
   CHECK_THAT(invalidInputMessage([&] { BagSource(d / "empty.bag"); }), Catch::Matchers::Contains("empty.bag"));
   // a folder
   CHECK_THROWS_AS(BagSource(d), InvalidInput);
+  fs::remove_all(d);  // a 19 MB half copy
 }
 
 TEST_CASE("BagSource: wrong topics, wrong types and bad options are InvalidInput", "[bag][errors]") {
@@ -477,4 +478,5 @@ TEST_CASE("BagSource: a bag damaged inside a chunk loses that chunk's messages, 
   CHECK(c.frames.back().t_ns == kT0 + 5'000'000'000);
   CHECK(c.imu.size() < 711);
   CHECK(c.imu.back().t_ns >= kT0 + 5'000'000'000);
+  fs::remove_all(d);  // a 38 MB copy
 }
