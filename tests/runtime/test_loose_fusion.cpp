@@ -264,6 +264,29 @@ TEST_CASE("Loose fusion: 5 % multipath outliers of 5-30 m and a 30 s dropout", "
   CHECK(max_after < 1.2);
 }
 
+TEST_CASE("Loose fusion: the final windowed sweeps match one solve of the whole graph", "[loose_fusion]") {
+  const Run run = simulate(Scenario{});
+  LooseFusionOptions o = defaultOptions();
+  o.optimize_every_n_fixes = 0;  // final optimisation only: the sweeps start from the alignment
+  const Result windowed = fuse(run, o);
+  o.final_window_nodes = 1000;  // one window over all (353) nodes
+  o.max_iterations = 20;
+  o.max_time_s = 60;
+  const Result full = fuse(run, o);
+  double se = 0, worst = 0;
+  for (std::size_t k = 0; k < run.t.size(); ++k) {
+    const double d = (windowed.traj[k].T_E_B.translation() - full.traj[k].T_E_B.translation()).norm();
+    se += d * d, worst = std::max(worst, d);
+  }
+  const double rms_diff = std::sqrt(se / run.t.size());
+  std::printf("[loose] final: windowed sweeps RMS %.4f m (%d passes), one full solve RMS %.4f m (%d passes), "
+              "difference RMS %.4f m max %.4f m\n",
+              windowed.rms_m, windowed.stats.solves, full.rms_m, full.stats.solves, rms_diff, worst);
+  CHECK(windowed.rms_m < 0.6 * run.gnss_rms_m);
+  CHECK(rms_diff < 0.02);
+  CHECK(windowed.rms_m < full.rms_m + 0.01);
+}
+
 TEST_CASE("Loose fusion: a VIO reset starts a new segment with its own alignment", "[loose_fusion]") {
   Scenario sc;
   sc.reset_at_s = 90;

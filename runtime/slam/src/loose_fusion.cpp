@@ -135,10 +135,7 @@ std::optional<SE3d> LooseFusion::addOdometry(TimeNs t_ns, const SE3d& T_W_B, int
   // A node at the segment start and at the spacing; fixes up to this stamp are now bracketed.
   const bool spacing = seg.nodes.empty() || p.s_m - seg.nodes.back().s_m >= opt_.node_spacing_m ||
                        nsToSeconds(p.t_ns - seg.nodes.back().t_ns) >= opt_.node_spacing_s;
-  if (spacing) {
-    Node n{p.t_ns, p.T_W_B, p.s_m, seg.aligned ? seg.T_E_W * p.T_W_B : p.T_W_B, {}};
-    if (seg.nodes.empty() || seg.nodes.back().t_ns < p.t_ns) seg.nodes.push_back(std::move(n));
-  }
+  if (spacing) seg.nodes.push_back(Node{p.t_ns, p.T_W_B, p.s_m, seg.aligned ? seg.T_E_W * p.T_W_B : p.T_W_B, {}});
   while (!pending_.empty() && pending_.front().t_ns <= t_ns) {
     associate(pending_.front());
     pending_.pop_front();
@@ -269,13 +266,11 @@ bool LooseFusion::tryAlign(Segment& seg) {
   if (seg.fixes < opt_.align_min_fixes) return false;
   std::vector<Vec3<double>> p_E, p_W;
   std::vector<const FixRecord*> recs;
-  std::vector<const Node*> nodes;
   for (const Node& n : seg.nodes)
     for (const FixRecord& f : n.fixes) {
       p_E.push_back(f.z_E_m);
       p_W.push_back(n.T_W_B * opt_.t_B_A_m);
       recs.push_back(&f);
-      nodes.push_back(&n);
     }
   gnss::AlignmentConfig cfg;
   cfg.model = gnss::AlignmentModel::kPositionYaw;
@@ -303,11 +298,12 @@ bool LooseFusion::tryAlign(Segment& seg) {
   return true;
 }
 
-void LooseFusion::solveRange(Segment& seg, int begin, int end) {
+void LooseFusion::solveRange(Segment& seg, int begin, int end, bool hold_next) {
   const int n = static_cast<int>(seg.nodes.size());
   begin = std::max(0, begin), end = std::min(n, end);
   if (end - begin < 1) return;
-  const int lo = std::max(0, begin - 1), hi = std::min(n - 1, end);  // with the fixed neighbours
+  // With the fixed neighbours: the node before the window, and the one after it if held.
+  const int lo = std::max(0, begin - 1), hi = hold_next ? std::min(n - 1, end) : end - 1;
   solver::Problem<double> problem;
   std::vector<solver::BlockId> ids;
   for (int k = lo; k <= hi; ++k) {
@@ -401,7 +397,19 @@ void LooseFusion::optimize() {
     const int stride = std::max(1, W / 2);
     for (int sweep = 0; sweep < opt_.final_sweeps; ++sweep) {
       for (int b = 0;; b += stride) {
-        solveRange(seg, b, b + W);
+        if (sweep == 0 && b > 0) {
+          // First forward pass, as the online solves run: the nodes new to this window start
+          // from the correction of the last node solved, and the node after the window is not
+          // held (its estimate has not seen the fixes before it yet). Block sweeps over a stiff
+          // chain cannot bend a far-off initial guess into place.
+          const int first_new = b + W - stride;
+          if (first_new >= 1 && first_new < n) {
+            const Node& last = seg.nodes[first_new - 1];
+            const SE3d C = last.T_E_B * last.T_W_B.inverse();
+            for (int k = first_new; k < std::min(n, b + W); ++k) seg.nodes[k].T_E_B = C * seg.nodes[k].T_W_B;
+          }
+        }
+        solveRange(seg, b, b + W, sweep > 0);
         if (b + W >= n) break;
       }
       for (int e = n;; e -= stride) {

@@ -39,7 +39,9 @@
 /// iterations and `max_time_s` each); `optimize()` (the final smoothing the benchmark uses)
 /// solves a segment of ≤ `final_window_nodes` nodes at once, a longer one by `final_sweeps`
 /// forward-then-backward sweeps of overlapping windows of `final_window_nodes` nodes (stride
-/// half a window, neighbours of a window held fixed). A window of W nodes costs about
+/// half a window, neighbours of a window held fixed; in the first forward pass, as online, the
+/// nodes new to a window restart from the correction of the last solved node and the node after
+/// the window is free). A window of W nodes costs about
 /// (6W)³/3 flops per iteration for the Cholesky (W = 60: 1.6·10⁷).
 ///
 /// **Output.** Each VIO pose gets the correction C = T_E_B · T_W_B⁻¹ of the nodes around it,
@@ -48,6 +50,17 @@
 /// C · T_W_B. `addOdometry` returns the online pose through the segment's latest T_E_W (the C of
 /// its newest node after the last solve), as VINS-Fusion publishes it; `trajectory()` after a
 /// final `optimize()` is the smoothed result.
+///
+/// **Measured** (tests/runtime/test_loose_fusion.cpp, 264 m of 40 m rows and U-turns at 1.5 m/s,
+/// VIO at 10 Hz drifting 1.5 mrad/m in yaw, fixes at 2 Hz, σ = 0.5 m): fused body-position RMS
+/// 0.13 m against 0.88 m for the raw fixes and 1.4 m for the VIO after its best SE(3)
+/// alignment; online output 0.33 m. With 5 % outliers of 5-30 m and a 30 s dropout: 0.12 m, every
+/// outlier gated. From the alignment alone (no online solves), the final windowed sweeps come
+/// within 5 mm RMS (11 mm max) of one solve of the whole 353-node graph; the relative noise ×0.5 / ×2 raises the RMS to 0.22 / 0.15 m; without the gravity prior
+/// the run with faults diverges (18 m). Association with σ = 5 cm fixes stamped 50 ms off the
+/// 10 Hz frames: interpolation 0.029 m, nearest pose 0.081 m, hence kInterpolate by default.
+///
+/// Not thread-safe: one caller (the tracking thread of `System`) feeds and reads it.
 ///
 /// Bad input: `addOdometry` throws InvalidInput for a non-finite pose and TimeOrderError for a
 /// stamp not after the previous one; `addFix` never throws and returns why a fix was refused
@@ -205,7 +218,8 @@ class LooseFusion {
   void attach(Segment& seg, const FixRecord& f, const PoseRecord& at);
   void afterNewFix(Segment& seg);
   bool tryAlign(Segment& seg);
-  void solveRange(Segment& seg, int begin, int end);
+  /// Solves nodes [begin, end) with the node before (and, if hold_next, after) held fixed.
+  void solveRange(Segment& seg, int begin, int end, bool hold_next = true);
   SE3d correctionAt(const Segment& seg, TimeNs t_ns, double s_m) const;
   double driftCoordinate(TimeNs t_ns, double s_m) const;
 
