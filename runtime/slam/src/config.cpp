@@ -229,6 +229,9 @@ RigConfig loadRigConfig(const fs::path& file) {
   cfg.gnss_rate_hz = k.number("GNSS.rate_hz", 0.0, 0.0, 100.0, "Hz");
   cfg.gnss_sigma_m = k.number("GNSS.sigma_m", 0.0, 0.0, 100.0, "m");
 
+  cfg.cam_time_offset_ns = static_cast<TimeNs>(k.number("Clock.cam_offset_ns", 0.0, -1e9, 1e9, "ns"));
+  cfg.gnss_time_offset_ns = static_cast<TimeNs>(k.number("Clock.gnss_offset_ns", 0.0, -1e10, 1e10, "ns"));
+
   cfg.local_ba_window = k.integer("LocalBA.window", 10, 2, 25);
   cfg.local_ba_iterations = k.integer("LocalBA.iterations", 10, 1, 100);
 

@@ -37,6 +37,8 @@
 /// | `GNSS.origin_lat_deg/lon_deg/h_m` | deg, m | – | geodetic origin (generated sequences) |
 /// | `GNSS.rate_hz` | Hz | 0 | nominal fix rate (informative) |
 /// | `GNSS.sigma_m` | m | 0 | nominal receiver σ per axis (informative) |
+/// | `Clock.cam_offset_ns` | ns | 0 | camera stamp minus IMU-clock time (subtracted) |
+/// | `Clock.gnss_offset_ns` | ns | 0 | GNSS stamp minus IMU-clock time, e.g. latency (subtracted) |
 /// | `LocalBA.window` | keyframes | 10 | keyframes optimised in the local inertial BA |
 /// | `LocalBA.iterations` | – | 10 | LM iterations of the local BA |
 /// | `Viewer.*`, `File.version`, `System.*` | – | – | accepted and ignored (ORB-SLAM3 files) |
@@ -87,6 +89,9 @@ struct RigConfig {
   std::optional<Vec3<double>> gnss_origin_lla;      ///< lat [deg], lon [deg], h [m]
   double gnss_rate_hz = 0;
   double gnss_sigma_m = 0;
+  // Time offsets of the sensors against the IMU clock (stamp - true time) [ns]
+  TimeNs cam_time_offset_ns = 0;
+  TimeNs gnss_time_offset_ns = 0;
   // Local mapping
   int local_ba_window = 10;
   int local_ba_iterations = 10;

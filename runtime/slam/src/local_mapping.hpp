@@ -1,0 +1,74 @@
+#pragma once
+// Local mapping (internal to furrow_slam), on its own thread: for each new keyframe, map-point
+// culling, the local inertial bundle adjustment over the last N keyframes, the IMU
+// initialisation stages, and releasing the features of keyframes no window will see again.
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include "furrow/solver/problem.hpp"
+#include "slam_context.hpp"
+
+namespace furrow::slam::detail {
+
+/// What a factor source (GNSS) sees of a bundle adjustment being built: the keyframes in the
+/// problem, their pose blocks and whether they are free.
+struct BaWindow {
+  const Map* map = nullptr;           // read-only snapshot access (under the context lock)
+  std::vector<int> kfs;               // keyframe ids in the problem, ascending
+  std::vector<SE3d>* poses = nullptr; // pose of kfs[i] (the problem's memory)
+  std::vector<solver::BlockId> pose_blocks;
+  std::vector<bool> fixed;
+};
+
+/// Adds extra factors to a local BA (called twice: `collect` under the context lock to copy
+/// what it needs, `add` without it to add residuals to the problem) and reads the result.
+class BaFactorSource {
+ public:
+  virtual ~BaFactorSource() = default;
+  virtual void collect(const Map& map, const std::vector<int>& kfs) = 0;
+  virtual void add(solver::Problem<double>& problem, const BaWindow& window) = 0;
+  /// After the solve: outlier marks, statistics (under the context lock).
+  virtual void finish(Map& map, solver::Problem<double>& problem) = 0;
+};
+
+class LocalMapper {
+ public:
+  explicit LocalMapper(Context& ctx);
+  ~LocalMapper();
+  void start();
+  void stop();
+  void enqueue(int map_id, int kf);
+  /// Blocks until every queued keyframe is processed.
+  void waitIdle();
+  void setFactorSource(BaFactorSource* s) { factors_ = s; }
+  /// Called (on the mapping thread) after an IMU initialisation stage.
+  std::function<void(int map_id, int stage)> on_imu_stage;
+
+  struct BaResult {
+    double ms = 0;
+    int iterations = 0;
+    int window = 0, fixed = 0, points = 0, observations = 0, removed = 0;
+    std::string status;
+  };
+
+ private:
+  void run();
+  void process(int map_id, int kf);
+  void cullPoints(Map& m, int kf);
+  BaResult bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only);
+  void slim(Map& m, int kf);
+
+  Context& ctx_;
+  BaFactorSource* factors_ = nullptr;
+  std::thread thread_;
+  std::mutex qmutex_;
+  std::condition_variable qcv_, idle_cv_;
+  std::deque<std::pair<int, int>> queue_;
+  bool busy_ = false, stop_ = false;
+  std::atomic<bool> interrupt_{false};
+};
+
+}  // namespace furrow::slam::detail

@@ -1,0 +1,67 @@
+#pragma once
+// What tracking and local mapping share (internal to furrow_slam): the rig, the options, the
+// run log and the atlas of maps behind one mutex.
+#include <memory>
+#include <mutex>
+#include <vector>
+#include "furrow/camera/stereo_pinhole.hpp"
+#include "furrow/slam/system.hpp"
+#include "slam_map.hpp"
+
+namespace furrow::slam::detail {
+
+/// Thresholds of the pipeline (ORB-SLAM3's values where it has them).
+struct Tuning {
+  // Reprojection: χ² thresholds at 95 % (2 and 3 dof) and the Huber kernel on √χ².
+  double chi2_mono = 5.991, chi2_stereo = 7.815;
+  // Matching by projection.
+  int max_hamming = 64;           // descriptor distance accepted
+  double ratio = 0.85;            // best / second best (different levels)
+  double radius_first_px = 12.0;  // after the IMU prediction
+  double radius_second_px = 4.0;  // after the first pose optimisation
+  double radius_lost_px = 25.0;   // relocalising with the IMU-predicted pose
+  int local_map_keyframes = 12;   // keyframes whose points form the local map
+  // Tracking health.
+  int min_inliers = 15;           // fewer: visual tracking lost
+  int recover_inliers = 30;       // needed to leave IMU-only prediction
+  double imu_only_max_s = 5.0;    // then a new map
+  // Keyframes (ORB-SLAM3 stereo-inertial).
+  double kf_interval_before_init_s = 0.25, kf_interval_s = 0.5;
+  double kf_inlier_ratio = 0.75;
+  int kf_close_tracked = 100, kf_close_creatable = 70;
+  int new_points_min = 100;       // create at least this many stereo points per keyframe
+  // IMU initialisation (map age [s], keyframes).
+  double imu_init_s = 1.0, viba1_s = 5.0, viba2_s = 15.0;
+  int imu_init_keyframes = 10;
+  // Standstill: median image motion of the tracked points [px] and IMU spread.
+  double still_flow_px = 0.35, still_gyro_radps = 0.02;
+  double zero_velocity_sigma_mps = 0.005;
+  // Keyframes kept with their features behind the newest (older ones are slimmed).
+  int keep_features_keyframes = 40;
+};
+
+struct Context {
+  RigConfig rig;
+  SystemOptions options;
+  RunLog* log = nullptr;
+  Tuning tuning;
+  camera::StereoPinhole<double> cam;
+  SE3d T_B_C, T_C_B;
+  Vec3<double> gravity_W;
+  double th_depth_m = 0;  // close / far points
+
+  std::mutex mutex;  // guards maps
+  std::vector<std::unique_ptr<Map>> maps;
+
+  Context(const RigConfig& r, const SystemOptions& o, RunLog* l)
+      : rig(r), options(o), log(l),
+        cam(r.left.fx, r.left.fy, r.left.cx, r.left.cy, r.baseline_m, r.width, r.height, 0.1),
+        T_B_C(r.T_B_C), T_C_B(r.T_B_C.inverse()), gravity_W(0, 0, -r.gravity_mps2),
+        th_depth_m(r.th_depth_baselines * r.baseline_m) {}
+
+  void log_line(const JsonLine& l) {
+    if (log) log->write(l);
+  }
+};
+
+}  // namespace furrow::slam::detail

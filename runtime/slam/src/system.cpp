@@ -1,0 +1,198 @@
+#include "furrow/slam/system.hpp"
+
+#include <algorithm>
+#include <deque>
+#include "local_mapping.hpp"
+#include "tracking.hpp"
+
+namespace furrow::slam {
+
+const char* toString(FusionMode m) {
+  switch (m) {
+    case FusionMode::kVi: return "vi";
+    case FusionMode::kLoose: return "loose";
+    case FusionMode::kTight: return "tight";
+  }
+  return "?";
+}
+
+FusionMode parseFusionMode(const std::string& s) {
+  if (s == "vi") return FusionMode::kVi;
+  if (s == "loose") return FusionMode::kLoose;
+  if (s == "tight") return FusionMode::kTight;
+  throw InvalidInput("unknown fusion mode '" + s + "' (expected vi, loose or tight)");
+}
+
+const char* toString(TrackingState s) {
+  switch (s) {
+    case TrackingState::kWaitingForImu: return "waiting";
+    case TrackingState::kOk: return "ok";
+    case TrackingState::kImuOnly: return "imu_only";
+    case TrackingState::kLost: return "lost";
+  }
+  return "?";
+}
+
+struct System::Impl {
+  detail::Context ctx;
+  detail::LocalMapper mapper;
+  detail::Tracker tracker;
+  std::deque<imu::ImuSampled> imu;
+  TimeNs last_imu_ns = std::numeric_limits<TimeNs>::min();
+  TimeNs last_frame_ns = std::numeric_limits<TimeNs>::min();
+  TimeNs last_gnss_ns = std::numeric_limits<TimeNs>::min();
+  std::vector<FramePose> frames;
+  std::int64_t gnss_fixes = 0;
+  double imu_period_s;
+
+  Impl(const RigConfig& rig, const SystemOptions& o, RunLog* log)
+      : ctx(rig, o, log),
+        mapper(ctx),
+        tracker(
+            ctx, [this](int map, int kf) { mapper.enqueue(map, kf); }, [] {}),
+        imu_period_s(rig.imu_rate_hz > 0 ? 1.0 / rig.imu_rate_hz : 0.005) {
+    mapper.start();
+  }
+
+  // Samples covering [t0, t1] for the preintegration: the last sample at or before t0, every
+  // sample inside, and the first after t1; ends missing (the IMU has not caught up, or a gap)
+  // are held at the nearest measurement.
+  std::vector<imu::ImuSampled> window(TimeNs t0, TimeNs t1) const {
+    std::vector<imu::ImuSampled> out;
+    if (imu.empty()) return out;
+    auto it = std::upper_bound(imu.begin(), imu.end(), t0, [](TimeNs t, const imu::ImuSampled& s) { return t < s.t_ns; });
+    if (it != imu.begin()) --it;
+    if (it->t_ns > t0) out.push_back({t0, it->gyro, it->accel});
+    for (; it != imu.end() && it->t_ns < t1; ++it) out.push_back(*it);
+    if (it != imu.end()) {
+      out.push_back(*it);
+    } else {
+      const auto& b = out.empty() ? imu.back() : out.back();
+      out.push_back({t1, b.gyro, b.accel});
+    }
+    return out;
+  }
+};
+
+System::System(const RigConfig& rig, const SystemOptions& options, RunLog* log)
+    : impl_(std::make_unique<Impl>(rig, options, log)) {
+  impl_->ctx.log_line(JsonLine("start").add("mode", toString(options.mode)).add("deterministic", options.deterministic)
+                          .add("config", rig.source.string()));
+}
+
+System::~System() { impl_->mapper.stop(); }
+
+void System::add(const SensorEvent& e) {
+  std::visit(
+      [this](const auto& x) {
+        using E = std::decay_t<decltype(x)>;
+        if constexpr (std::is_same_v<E, imu::ImuSampled>) addImu(x);
+        else if constexpr (std::is_same_v<E, StereoImages>) addStereo(x);
+        else if constexpr (std::is_same_v<E, gnss::Fix>) addGnss(x);
+        else impl_->ctx.log_line(JsonLine("source_problem").add("t_ns", static_cast<std::int64_t>(x.t_ns)).add("what", x.message));
+      },
+      e);
+}
+
+void System::addImu(const imu::ImuSampled& s) {
+  Impl& I = *impl_;
+  if (!s.allFinite() || s.t_ns <= I.last_imu_ns) {
+    I.ctx.log_line(JsonLine("imu_rejected").add("t_ns", static_cast<std::int64_t>(s.t_ns))
+                       .add("why", s.allFinite() ? "time not increasing" : "non-finite"));
+    return;
+  }
+  if (I.last_imu_ns != std::numeric_limits<TimeNs>::min() &&
+      static_cast<double>(s.t_ns - I.last_imu_ns) * 1e-9 > 5 * I.imu_period_s)
+    I.ctx.log_line(JsonLine("imu_gap").add("t_ns", static_cast<std::int64_t>(s.t_ns))
+                       .add("gap_s", static_cast<double>(s.t_ns - I.last_imu_ns) * 1e-9));
+  I.last_imu_ns = s.t_ns;
+  I.imu.push_back(s);
+  // Keep 2 s behind the last frame.
+  while (I.imu.size() > 2 && I.last_frame_ns != std::numeric_limits<TimeNs>::min() &&
+         I.imu[1].t_ns < I.last_frame_ns - 2'000'000'000) I.imu.pop_front();
+  while (I.imu.size() > 100000) I.imu.pop_front();
+}
+
+FramePose System::addStereo(const StereoImages& stamped) {
+  Impl& I = *impl_;
+  StereoImages images = stamped;
+  images.t_ns -= I.ctx.rig.cam_time_offset_ns;
+  if (images.t_ns <= I.last_frame_ns) {
+    I.ctx.log_line(JsonLine("frame_rejected").add("t_ns", static_cast<std::int64_t>(images.t_ns)).add("why", "time not increasing"));
+    return I.frames.empty() ? FramePose{} : I.frames.back();
+  }
+  if (images.left.empty() || images.right.empty() || images.left.type() != CV_8UC1 || images.right.type() != CV_8UC1 ||
+      images.left.size() != images.right.size() || images.left.cols != I.ctx.rig.width || images.left.rows != I.ctx.rig.height) {
+    I.ctx.log_line(JsonLine("frame_rejected").add("t_ns", static_cast<std::int64_t>(images.t_ns))
+                       .add("why", "images empty, not 8-bit grey, or not of the configured size"));
+    return I.frames.empty() ? FramePose{} : I.frames.back();
+  }
+  std::vector<imu::ImuSampled> samples, recent;
+  if (I.tracker.hasFrame()) samples = I.window(I.tracker.lastFrameTime(), images.t_ns);
+  for (const auto& s : I.imu)
+    if (s.t_ns <= images.t_ns && s.t_ns >= images.t_ns - 500'000'000) recent.push_back(s);
+  if (I.tracker.hasFrame() && samples.size() < 2) samples = {};
+  FramePose out;
+  if (I.tracker.hasFrame() && samples.empty()) {
+    out = I.frames.back();  // no IMU at all yet: cannot happen after a first tracked frame
+  } else {
+    out = I.tracker.track(images, samples, recent);
+  }
+  I.last_frame_ns = images.t_ns;
+  if (out.tracking == TrackingState::kWaitingForImu) return out;
+  if (out.keyframe && I.ctx.options.deterministic) I.mapper.waitIdle();
+  I.frames.push_back(out);
+  if (on_frame) on_frame(out);
+  return out;
+}
+
+void System::addGnss(const gnss::Fix& stamped) {
+  Impl& I = *impl_;
+  gnss::Fix fix = stamped;
+  fix.t_ns -= I.ctx.rig.gnss_time_offset_ns;
+  ++I.gnss_fixes;
+  if (fix.t_ns < I.last_gnss_ns) {
+    I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", "time going backwards"));
+    return;
+  }
+  I.last_gnss_ns = fix.t_ns;
+}
+
+void System::finish() { impl_->mapper.waitIdle(); }
+
+const std::vector<FramePose>& System::frames() const { return impl_->frames; }
+
+std::vector<FramePose> System::keyframes() const {
+  std::vector<FramePose> out;
+  std::lock_guard<std::mutex> lock(impl_->ctx.mutex);
+  for (const auto& m : impl_->ctx.maps)
+    for (const auto& k : m->kfs) {
+      FramePose p;
+      p.t_ns = k.t_ns;
+      p.state = k.state;
+      p.map_id = m->id;
+      p.tracking = TrackingState::kOk;
+      p.keyframe = true;
+      out.push_back(p);
+    }
+  std::stable_sort(out.begin(), out.end(), [](const FramePose& a, const FramePose& b) { return a.t_ns < b.t_ns; });
+  return out;
+}
+
+std::vector<FramePose> System::trajectory() const { return impl_->frames; }
+
+System::Stats System::stats() const {
+  Stats s;
+  s.frames = static_cast<std::int64_t>(impl_->frames.size());
+  s.gnss_fixes = impl_->gnss_fixes;
+  std::lock_guard<std::mutex> lock(impl_->ctx.mutex);
+  for (const auto& m : impl_->ctx.maps) {
+    s.keyframes += static_cast<std::int64_t>(m->kfs.size());
+    s.map_points += m->live_points;
+    s.imu_initialised = m->imu_stage > 0;
+  }
+  s.resets = impl_->ctx.maps.empty() ? 0 : static_cast<std::int64_t>(impl_->ctx.maps.size()) - 1;
+  return s;
+}
+
+}  // namespace furrow::slam
