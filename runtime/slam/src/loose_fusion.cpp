@@ -135,7 +135,7 @@ std::optional<SE3d> LooseFusion::addOdometry(TimeNs t_ns, const SE3d& T_W_B, int
   // A node at the segment start and at the spacing; fixes up to this stamp are now bracketed.
   const bool spacing = seg.nodes.empty() || p.s_m - seg.nodes.back().s_m >= opt_.node_spacing_m ||
                        nsToSeconds(p.t_ns - seg.nodes.back().t_ns) >= opt_.node_spacing_s;
-  if (spacing) seg.nodes.push_back(Node{p.t_ns, p.T_W_B, p.s_m, seg.aligned ? seg.T_E_W * p.T_W_B : p.T_W_B, {}});
+  if (spacing) seg.nodes.push_back(Node{p.t_ns, p.T_W_B, p.s_m, seg.aligned ? seg.T_E_W * p.T_W_B : p.T_W_B, {}, false});
   while (!pending_.empty() && pending_.front().t_ns <= t_ns) {
     associate(pending_.front());
     pending_.pop_front();
@@ -239,7 +239,7 @@ void LooseFusion::attach(Segment& seg, const FixRecord& f, const PoseRecord& at)
                              [](const Node& n, TimeNs t) { return n.t_ns < t; });
   if (it == seg.nodes.end() || it->t_ns != at.t_ns) {
     const SE3d T_E_B = seg.aligned ? correctionAt(seg, at.t_ns, at.s_m) * at.T_W_B : at.T_W_B;
-    it = seg.nodes.insert(it, Node{at.t_ns, at.T_W_B, at.s_m, T_E_B, {}});
+    it = seg.nodes.insert(it, Node{at.t_ns, at.T_W_B, at.s_m, T_E_B, {}, false});
   }
   it->fixes.push_back(f);
   ++stats_.fixes_associated;
@@ -354,7 +354,7 @@ void LooseFusion::solveRange(Segment& seg, int begin, int end, bool hold_next) {
     for (const auto& r : refs) c += r.rec->inlier;
     return c;
   };
-  if (!has_fixed && activeFixes() == 0) return;  // nothing anchors the window
+  if (!has_fixed && activeFixes() == 0) return;  // nothing anchors the window (nodes stay unsolved)
   solver::Options lm_opt;
   lm_opt.max_iterations = opt_.max_iterations;
   lm_opt.max_time_s = opt_.max_time_s;
@@ -364,19 +364,28 @@ void LooseFusion::solveRange(Segment& seg, int begin, int end, bool hold_next) {
     ++stats_.solves;
     stats_.solve_time_total_s += sum.time_total_s;
     stats_.solve_time_max_s = std::max(stats_.solve_time_max_s, sum.time_total_s);
-    if (opt_.chi2_gate <= 0.0) break;
+    if (opt_.chi2_gate <= 0.0 || refs.empty()) break;
+    // χ² gate against the new estimate. When it would leave out half of the window's fixes or
+    // more, the estimate is what is wrong (not the fixes): all of them are kept (Huber only).
+    std::vector<char> in(refs.size());
+    std::size_t n_in = 0;
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      const Vec3<double> res = refs[i].rec->z_E_m - seg.nodes[refs[i].node].T_E_B * opt_.t_B_A_m;
+      in[i] = (refs[i].rec->sqrt_info * res).squaredNorm() <= opt_.chi2_gate;
+      n_in += in[i];
+    }
+    if (2 * n_in <= refs.size()) std::fill(in.begin(), in.end(), 1);
     bool changed = false;
-    for (auto& r : refs) {
-      const Vec3<double> res = r.rec->z_E_m - seg.nodes[r.node].T_E_B * opt_.t_B_A_m;
-      const bool in = (r.rec->sqrt_info * res).squaredNorm() <= opt_.chi2_gate;
-      if (in != r.rec->inlier) {
-        r.rec->inlier = in;
-        problem.setActive(r.id, in);
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      if (bool(in[i]) != refs[i].rec->inlier) {
+        refs[i].rec->inlier = in[i];
+        problem.setActive(refs[i].id, in[i]);
         changed = true;
       }
     }
     if (!changed || (!has_fixed && activeFixes() == 0)) break;
   }
+  for (int k = begin; k < end; ++k) seg.nodes[k].solved = true;
   seg.T_E_W = seg.nodes.back().T_E_B * seg.nodes.back().T_W_B.inverse();
 }
 
@@ -398,18 +407,19 @@ void LooseFusion::optimize() {
     for (int sweep = 0; sweep < opt_.final_sweeps; ++sweep) {
       for (int b = 0;; b += stride) {
         if (sweep == 0 && b > 0) {
-          // First forward pass, as the online solves run: the nodes new to this window start
-          // from the correction of the last node solved, and the node after the window is not
-          // held (its estimate has not seen the fixes before it yet). Block sweeps over a stiff
-          // chain cannot bend a far-off initial guess into place.
+          // First forward pass, as the online solves run: nodes never solved yet start from the
+          // correction of the last node of the previous window, and the node after the window
+          // is held only if it was solved. Block sweeps over a stiff chain cannot bend a far-off
+          // initial guess into place.
           const int first_new = b + W - stride;
           if (first_new >= 1 && first_new < n) {
             const Node& last = seg.nodes[first_new - 1];
             const SE3d C = last.T_E_B * last.T_W_B.inverse();
-            for (int k = first_new; k < std::min(n, b + W); ++k) seg.nodes[k].T_E_B = C * seg.nodes[k].T_W_B;
+            for (int k = first_new; k < std::min(n, b + W); ++k)
+              if (!seg.nodes[k].solved) seg.nodes[k].T_E_B = C * seg.nodes[k].T_W_B;
           }
         }
-        solveRange(seg, b, b + W, sweep > 0);
+        solveRange(seg, b, b + W, sweep > 0 || (b + W < n && seg.nodes[b + W].solved));
         if (b + W >= n) break;
       }
       for (int e = n;; e -= stride) {

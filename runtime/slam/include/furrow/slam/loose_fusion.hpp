@@ -16,7 +16,9 @@
 /// - per fix a GNSS position factor (`residuals/gnss_position.hpp`) at the antenna,
 ///   r = z_E - (R_E_Bk t_BA + t_E_Bk), with the fix covariance rotated into E and floored, a
 ///   Huber kernel and a χ² gate (a fix whose χ² exceeds `chi2_gate` after a solve is left out
-///   of the next pass and of later solves until it falls back inside the gate);
+///   of the next pass and of later solves until it falls back inside the gate; a gate that
+///   would leave out half of a window's fixes or more is not applied, the estimate being the
+///   suspect then);
 /// - per node a gravity-direction prior R_E_Bkᵀ e_z = R_W_Bkᵀ e_z (σ `gravity_sigma_rad`): both W
 ///   and E are z-up, so the VIO's roll and pitch are kept while yaw and position are free.
 ///   VINS-Fusion leaves this out; it makes the graph well posed on a straight first row.
@@ -39,9 +41,9 @@
 /// iterations and `max_time_s` each); `optimize()` (the final smoothing the benchmark uses)
 /// solves a segment of ≤ `final_window_nodes` nodes at once, a longer one by `final_sweeps`
 /// forward-then-backward sweeps of overlapping windows of `final_window_nodes` nodes (stride
-/// half a window, neighbours of a window held fixed; in the first forward pass, as online, the
-/// nodes new to a window restart from the correction of the last solved node and the node after
-/// the window is free). A window of W nodes costs about
+/// half a window, neighbours of a window held fixed; in the first forward pass, as online, nodes
+/// never solved start from the correction of the last solved node, and the node after a window
+/// is free while unsolved). A window of W nodes costs about
 /// (6W)³/3 flops per iteration for the Cholesky (W = 60: 1.6·10⁷).
 ///
 /// **Output.** Each VIO pose gets the correction C = T_E_B · T_W_B⁻¹ of the nodes around it,
@@ -203,6 +205,7 @@ class LooseFusion {
     double s_m;
     SE3d T_E_B;  ///< estimate
     std::vector<FixRecord> fixes;
+    bool solved = false;  ///< free in at least one solve
   };
   struct Segment {
     int map_id = 0;
