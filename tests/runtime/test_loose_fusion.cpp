@@ -65,6 +65,7 @@ struct Scenario {
   double sigma_m = 0.5;
   double yaw_bias_rad_per_m = 1.5e-3, yaw_walk_rad_per_sqrt_m = 1e-3, pos_walk_m_per_sqrt_m = 0.02;
   double outlier_rate = 0;
+  double jump_m = 0;  // one fix (the first after 50 s) this far off, east
   double dropout_begin_s = -1, dropout_end_s = -1;
   double reset_at_s = -1;  // VIO reset: a new map id and a new world frame from here
   unsigned seed = 7;
@@ -115,7 +116,8 @@ Run simulate(const Scenario& sc) {
     if (t >= sc.dropout_begin_s && t < sc.dropout_end_s) continue;
     const Vec3<double> p = truthAt(kSpeed * t) * kLever;
     Vec3<double> noise(sc.sigma_m * N(rng), sc.sigma_m * N(rng), sc.sigma_m * N(rng));
-    const bool out = U(rng) < sc.outlier_rate;
+    bool out = U(rng) < sc.outlier_rate;
+    if (sc.jump_m > 0 && t >= 50.0 && t < 50.0 + 1.0 / sc.gnss_rate_hz) noise.x() += sc.jump_m, out = true;
     if (out) {
       const double mag = 5.0 + 25.0 * U(rng), ang = 2 * M_PI * U(rng);
       noise += Vec3<double>(mag * std::cos(ang), mag * std::sin(ang), 0.3 * mag * (U(rng) - 0.5));
@@ -233,9 +235,10 @@ TEST_CASE("Loose fusion: rows and U-turns, drifting VIO, sigma 0.5 m GNSS", "[lo
   CHECK(r.stats.solve_time_max_s < 0.2);
 }
 
-TEST_CASE("Loose fusion: 5 % multipath outliers of 5-30 m and a 30 s dropout", "[loose_fusion]") {
+TEST_CASE("Loose fusion: 5 % multipath outliers of 5-30 m, a 300 m jump and a 30 s dropout", "[loose_fusion]") {
   Scenario sc;
   sc.outlier_rate = 0.05;
+  sc.jump_m = 300;
   sc.dropout_begin_s = 80, sc.dropout_end_s = 110;
   sc.seed = 11;
   const Run run = simulate(sc);
@@ -413,6 +416,11 @@ TEST_CASE("Loose fusion: bad VIO input and options throw", "[loose_fusion]") {
   CHECK_THROWS_AS(lf.addOdometry(10, SE3d()), TimeOrderError);
   CHECK_THROWS_AS(lf.addOdometry(5, SE3d()), TimeOrderError);
   CHECK_THROWS_AS(lf.addOdometry(6, SE3d(), 3), TimeOrderError);  // also across a reset
+  CHECK_THROWS_AS(lf.addOdometry(std::numeric_limits<TimeNs>::max(), SE3d()), InvalidInput);
+  gnss::Fix far;
+  far.quality = gnss::FixQuality::kSingle;
+  far.t_ns = std::numeric_limits<TimeNs>::min();
+  CHECK(lf.addFix(far) == FixStatus::kRejectedInvalid);
   LooseFusionOptions o;
   o.t_B_A_m.x() = nan;
   CHECK_THROWS_AS(LooseFusion(o), InvalidInput);
@@ -424,6 +432,9 @@ TEST_CASE("Loose fusion: bad VIO input and options throw", "[loose_fusion]") {
   CHECK_THROWS_AS(LooseFusion(o), InvalidInput);
   o = {};
   o.node_spacing_s = -1;
+  CHECK_THROWS_AS(LooseFusion(o), InvalidInput);
+  o = {};
+  o.max_association_dt_s = 1e30;
   CHECK_THROWS_AS(LooseFusion(o), InvalidInput);
   // No GNSS at all: the VIO comes out unchanged, flagged as not in ENU.
   LooseFusion none;

@@ -50,6 +50,9 @@ class GravityDirection {
 };
 static_assert(solver::CostFunctor<GravityDirection>);
 
+// Stamps are kept within ±2⁶² ns (±146 years) so that every difference of two fits in int64.
+constexpr TimeNs kMaxAbsStamp = TimeNs(1) << 62;
+
 bool finitePose(const SE3d& T) {
   const auto& q = T.so3().quaternion();
   return q.coeffs().allFinite() && std::abs(q.squaredNorm() - 1.0) < 1e-3 && T.translation().allFinite();
@@ -91,6 +94,8 @@ LooseFusion::LooseFusion(const LooseFusionOptions& options) : opt_(options) {
   requirePositive(opt_.floor_sigma_v_m, "floor_sigma_v_m");
   requirePositive(opt_.max_interpolation_gap_s, "max_interpolation_gap_s");
   requirePositive(opt_.max_association_dt_s, "max_association_dt_s");
+  if (opt_.max_interpolation_gap_s > 1e6 || opt_.max_association_dt_s > 1e6)
+    throw InvalidInput("LooseFusionOptions.max_interpolation_gap_s and max_association_dt_s must be <= 1e6 s");
   requirePositive(opt_.node_spacing_m, "node_spacing_m");
   requirePositive(opt_.node_spacing_s, "node_spacing_s");
   requireNonNegative(opt_.align_min_spread_m, "align_min_spread_m");
@@ -116,6 +121,8 @@ double LooseFusion::driftCoordinate(TimeNs t_ns, double s_m) const {
 std::optional<SE3d> LooseFusion::addOdometry(TimeNs t_ns, const SE3d& T_W_B, int map_id) {
   if (!finitePose(T_W_B))
     throw InvalidInput("LooseFusion::addOdometry: the pose at t_ns=" + std::to_string(t_ns) + " is not finite");
+  if (t_ns > kMaxAbsStamp || t_ns < -kMaxAbsStamp)
+    throw InvalidInput("LooseFusion::addOdometry: t_ns=" + std::to_string(t_ns) + " is beyond +-2^62 ns");
   if (!segments_.empty() && !segments_.back().poses.empty() && t_ns <= segments_.back().poses.back().t_ns)
     throw TimeOrderError("LooseFusion::addOdometry: t_ns=" + std::to_string(t_ns) + " is not after the previous pose (" +
                          std::to_string(segments_.back().poses.back().t_ns) + ")");
@@ -147,7 +154,7 @@ std::optional<SE3d> LooseFusion::addOdometry(TimeNs t_ns, const SE3d& T_W_B, int
 FixStatus LooseFusion::addFix(const gnss::Fix& fix) {
   ++stats_.fixes_received;
   if (!std::isfinite(fix.lat_deg) || !std::isfinite(fix.lon_deg) || !std::isfinite(fix.h_ellipsoid_m) ||
-      std::abs(fix.lat_deg) > 90.0) {
+      std::abs(fix.lat_deg) > 90.0 || fix.t_ns > kMaxAbsStamp || fix.t_ns < -kMaxAbsStamp) {
     ++stats_.rejected_invalid;
     return FixStatus::kRejectedInvalid;
   }

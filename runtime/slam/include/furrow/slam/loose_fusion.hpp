@@ -58,15 +58,17 @@
 /// 0.13 m against 0.88 m for the raw fixes and 1.4 m for the VIO after its best SE(3)
 /// alignment; online output 0.33 m. With 5 % outliers of 5-30 m and a 30 s dropout: 0.12 m, every
 /// outlier gated. From the alignment alone (no online solves), the final windowed sweeps come
-/// within 5 mm RMS (11 mm max) of one solve of the whole 353-node graph; the relative noise ×0.5 / ×2 raises the RMS to 0.22 / 0.15 m; without the gravity prior
-/// the run with faults diverges (18 m). Association with σ = 5 cm fixes stamped 50 ms off the
+/// within 5 mm RMS (11 mm max) of one solve of the whole 353-node graph; the relative noise
+/// ×0.5 / ×2 raises the RMS to 0.22 / 0.15 m; without the gravity prior the run with faults
+/// reaches 2.7 m (roll/pitch then float, and the 1 m antenna height turns them into
+/// body-position errors). Association with σ = 5 cm fixes stamped 50 ms off the
 /// 10 Hz frames: interpolation 0.029 m, nearest pose 0.081 m, hence kInterpolate by default.
 ///
 /// Not thread-safe: one caller (the tracking thread of `System`) feeds and reads it.
 ///
-/// Bad input: `addOdometry` throws InvalidInput for a non-finite pose and TimeOrderError for a
-/// stamp not after the previous one; `addFix` never throws and returns why a fix was refused
-/// (non-finite position, covariance not finite/symmetric/positive definite — a zero covariance
+/// Bad input: `addOdometry` throws InvalidInput for a non-finite pose or a stamp beyond ±2⁶² ns,
+/// and TimeOrderError for a stamp not after the previous one; `addFix` never throws and returns
+/// why a fix was refused (non-finite position or stamp beyond ±2⁶² ns, covariance not finite/symmetric/positive definite — a zero covariance
 /// is refused, not floored —, receiver-quality gate, stamp not after the previous fix).
 
 #include <cstdint>
@@ -110,8 +112,8 @@ struct LooseFusionOptions {
 
   // Association.
   FixAssociation association = FixAssociation::kInterpolate;
-  double max_interpolation_gap_s = 0.5;  ///< kInterpolate: largest gap between the bracketing poses [s]
-  double max_association_dt_s = 0.1;     ///< nearest pose within this (kNearest, and at segment ends) [s]
+  double max_interpolation_gap_s = 0.5;  ///< kInterpolate: largest gap between the bracketing poses, ≤ 1e6 [s]
+  double max_association_dt_s = 0.1;     ///< nearest pose within this (kNearest, and at segment ends), ≤ 1e6 [s]
 
   // Initial alignment.
   int align_min_fixes = 5;           ///< associated fixes before the segment is aligned
@@ -131,7 +133,7 @@ struct LooseFusionOptions {
 /// Why a fix was refused by addFix (kAccepted: queued or associated).
 enum class FixStatus : std::uint8_t {
   kAccepted,
-  kRejectedInvalid,     ///< non-finite latitude/longitude/height or |lat| > 90°
+  kRejectedInvalid,     ///< non-finite latitude/longitude/height, |lat| > 90° or |t_ns| > 2⁶²
   kRejectedCovariance,  ///< covariance non-finite, non-symmetric or not positive definite
   kRejectedQuality,     ///< receiver-quality gate (fix type, satellites, HDOP)
   kRejectedTimeOrder,   ///< stamp not after the previous fix's
