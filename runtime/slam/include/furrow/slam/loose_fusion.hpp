@@ -62,7 +62,9 @@
 /// ×0.5 / ×2 raises the RMS to 0.22 / 0.15 m; without the gravity prior the run with faults
 /// reaches 2.7 m (roll/pitch then float, and the 1 m antenna height turns them into
 /// body-position errors). Association with σ = 5 cm fixes stamped 50 ms off the
-/// 10 Hz frames: interpolation 0.029 m, nearest pose 0.081 m, hence kInterpolate by default.
+/// 10 Hz frames: interpolation 0.029 m, nearest pose 0.081 m; with the σ = 0.5 m run above
+/// 0.127 m against 0.146 m: hence kInterpolate by default. Online cost on that run: 382 LM passes
+/// of a 40-node window, 9 ms mean, 38 ms max (x86-64, shared machine).
 ///
 /// Not thread-safe: one caller (the tracking thread of `System`) feeds and reads it.
 ///
