@@ -231,8 +231,8 @@ TEST_CASE("Loose fusion: rows and U-turns, drifting VIO, sigma 0.5 m GNSS", "[lo
   while (first < r.online.size() && !r.online[first]) ++first;
   CHECK(run.t[first] < 10'000'000'000LL);
   for (std::size_t k = first; k < r.online.size(); ++k) REQUIRE(r.online[k].has_value());
-  // Bounded cost: every LM pass within the budget (plus one iteration's slack).
-  CHECK(r.stats.solve_time_max_s < 0.2);
+  // Bounded cost: every LM pass within the 0.5 s budget (plus one iteration's slack).
+  CHECK(r.stats.solve_time_max_s < defaultOptions().max_time_s + 0.1);
 }
 
 TEST_CASE("Loose fusion: 5 % multipath outliers of 5-30 m, a 300 m jump and a 30 s dropout", "[loose_fusion]") {
@@ -350,7 +350,9 @@ TEST_CASE("Loose fusion: bad fixes are refused and leave the result untouched", 
   const Run run = simulate(sc);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   auto runWith = [&](bool bad, std::vector<FixStatus>* statuses) {
-    LooseFusion lf(defaultOptions());
+    LooseFusionOptions o = defaultOptions();
+    o.max_time_s = 1e3;  // no time budget: bit-identical results need iteration-bounded solves
+    LooseFusion lf(o);
     std::size_t j = 0;
     for (std::size_t k = 0; k < 800; ++k) {
       lf.addOdometry(run.t[k], run.vio[k]);

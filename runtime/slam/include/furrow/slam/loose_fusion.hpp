@@ -127,7 +127,9 @@ struct LooseFusionOptions {
   int optimize_every_n_fixes = 1;    ///< online solve after this many new associated fixes; ≤ 0: never
   int window_nodes = 40;             ///< free nodes of an online solve
   int max_iterations = 8;            ///< LM iterations per pass
-  double max_time_s = 0.05;          ///< LM time budget per pass [s]
+  /// LM time budget per pass [s]: a safety cap (a 40-node pass takes ~10 ms); a pass that hits
+  /// it makes the result depend on timing, so reproducible runs need it out of reach.
+  double max_time_s = 0.5;
   int final_window_nodes = 60;       ///< free nodes per window of the final optimize()
   int final_sweeps = 2;              ///< forward + backward sweeps of the final optimize()
 };
