@@ -2,14 +2,21 @@
 // furrow-slam command (argument errors and exit codes; a short run on a generated sequence).
 #include <catch2/catch.hpp>
 
+#include <sys/wait.h>
+
 #include <chrono>
+#include <cstdlib>
 #include <deque>
 #include <filesystem>
+#include <cmath>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <thread>
 
 #include "furrow/common/error.hpp"
+#include "furrow/sim/generator.hpp"
+#include "furrow/sim/scenario.hpp"
 #include "furrow/slam/player.hpp"
 
 namespace fs = std::filesystem;
@@ -203,4 +210,240 @@ TEST_CASE("player: bad options and the stop flag", "[player]") {
   CHECK(s.stopped);
   CHECK(s.events == 0);
   CHECK_THAT(out.str(), Catch::Contains("stopped"));
+}
+
+// ---- the furrow-slam command ------------------------------------------------------------------
+
+namespace {
+
+/// furrow-slam next to this test in the build tree (FURROW_SLAM_EXE overrides).
+fs::path slamExe() {
+  if (const char* e = std::getenv("FURROW_SLAM_EXE")) return e;
+  return fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "runtime/slam/furrow-slam";
+}
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+Result runSlam(const std::vector<std::string>& args) {
+  const fs::path exe = slamExe();
+  REQUIRE(fs::exists(exe));  // build the furrow-slam target first
+  const fs::path tmp = fs::temp_directory_path() / "furrow_slam_cli_run";
+  std::string cmd = quote(exe.string());
+  for (const auto& a : args) cmd += " " + quote(a);
+  cmd += " > " + quote(tmp.string() + ".out") + " 2> " + quote(tmp.string() + ".err");
+  const int status = std::system(cmd.c_str());
+  Result r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = readAll(tmp.string() + ".out");
+  r.err = readAll(tmp.string() + ".err");
+  return r;
+}
+
+const fs::path kEuroc = fs::path(FURROW_SHARED_DATA_DIR) / "euroc_v101_micro";
+const fs::path kEurocRig = fs::path(FURROW_SOURCE_DIR) / "configs/euroc.yaml";
+
+/// Checks that `r` is a usage error: exit code 2 and one line on stderr containing `what`.
+void checkUsage(const Result& r, const std::string& what) {
+  INFO("stderr: " << r.err);
+  CHECK(r.code == 2);
+  CHECK(std::count(r.err.begin(), r.err.end(), '\n') == 1);
+  CHECK_THAT(r.err, Catch::StartsWith("furrow-slam: ") && Catch::Contains(what));
+}
+
+}  // namespace
+
+TEST_CASE("furrow-slam: help and argument errors", "[slam_cli]") {
+  const Result help = runSlam({"--help"});
+  CHECK(help.code == 0);
+  CHECK_THAT(help.out, Catch::Contains("--euroc DIR") && Catch::Contains("--realtime") && Catch::Contains("exit codes"));
+
+  const std::string out = (fs::temp_directory_path() / "furrow_slam_cli_out").string();
+  const std::string ok_rig = kEurocRig.string(), dir = kEuroc.string();
+  checkUsage(runSlam({}), "missing --euroc");
+  checkUsage(runSlam({"--euroc", dir}), "missing --out");
+  checkUsage(runSlam({"--bogus"}), "unknown argument '--bogus'");
+  checkUsage(runSlam({"--euroc"}), "--euroc needs a value");
+  checkUsage(runSlam({"--euroc", "/nonexistent/furrow", "--out", out}), "no such folder");
+  checkUsage(runSlam({"--euroc", FURROW_SOURCE_DIR, "--out", out}), "no mav0/");
+  checkUsage(runSlam({"--euroc", dir, "--out", out}), "missing --config");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", "/nonexistent/rig.yaml"}), "no such file");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--mode", "fast"}), "'fast' is not one of");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--speed", "2"}), "--speed needs --realtime");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--realtime", "--speed", "-1"}), "positive");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--realtime", "--speed", "x2"}), "not a number");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--max-frames", "0"}), "positive integer");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--max-frames", "2.5"}), "positive integer");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--realtime", "--deterministic"}),
+             "exclude each other");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--out", out}), "more than once");
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", ok_rig, "--mode", "tight", "--gnss", "/nonexistent/g.csv"}),
+             "--gnss /nonexistent/g.csv: no such file");
+
+  // a config with wrong units: the message names the file and the key
+  const fs::path bad_rig = fs::temp_directory_path() / "furrow_slam_cli_bad_rig.yaml";
+  {
+    std::ifstream in(kEurocRig);
+    std::ofstream o(bad_rig);
+    std::string line;
+    while (std::getline(in, line)) o << (line.rfind("Camera.fps:", 0) == 0 ? "Camera.fps: 20000" : line) << "\n";
+  }
+  checkUsage(runSlam({"--euroc", dir, "--out", out, "--config", bad_rig.string()}), "Camera.fps");
+
+  // --out is a file
+  const fs::path file = fs::temp_directory_path() / "furrow_slam_cli_file";
+  std::ofstream(file) << "x";
+  checkUsage(runSlam({"--euroc", dir, "--out", file.string(), "--config", ok_rig}), "cannot create");
+}
+
+namespace {
+
+/// A 6 s sequence of the smoke scenario, generated once per test run.
+fs::path smokeSequence() {
+  static const fs::path dir = [] {
+    const fs::path d = fs::temp_directory_path() / "furrow_slam_cli_smoke";
+    fs::remove_all(d);
+    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR) + "/configs/sim/smoke.yaml");
+    sc.duration_s = 6.0;
+    sc.output.bag = false;
+    sc.output.previews = false;
+    sim::generateSequence(sc, d.string());
+    return d;
+  }();
+  return dir;
+}
+
+struct TumRow {
+  std::string stamp;
+  double v[7];
+};
+
+/// Parses a TUM file strictly: comments, then lines of 8 finite numbers with increasing stamps.
+std::vector<TumRow> readTum(const fs::path& p) {
+  std::ifstream in(p);
+  REQUIRE(in);
+  std::vector<TumRow> rows;
+  std::string line;
+  double last_t = -1;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ss(line);
+    TumRow r;
+    ss >> r.stamp;
+    for (double& x : r.v) ss >> x;
+    INFO(p.string() << ": " << line);
+    REQUIRE_FALSE(ss.fail());
+    std::string rest;
+    REQUIRE_FALSE(ss >> rest);
+    // full-precision stamps: seconds with exactly 9 decimals
+    REQUIRE(r.stamp.size() > 10);
+    REQUIRE(r.stamp[r.stamp.size() - 10] == '.');
+    const double t = std::stod(r.stamp);
+    REQUIRE(t > last_t);
+    last_t = t;
+    for (double x : r.v) REQUIRE(std::isfinite(x));
+    REQUIRE(Vec3<double>(r.v[3], r.v[4], r.v[5]).squaredNorm() + r.v[6] * r.v[6] == Approx(1.0).margin(1e-6));
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+/// Camera stamps of an ASL folder, as TUM stamp strings.
+std::set<std::string> cameraStamps(const fs::path& dir) {
+  std::ifstream in(dir / "mav0/cam0/data.csv");
+  std::set<std::string> s;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const std::string ns = line.substr(0, line.find(','));
+    s.insert(ns.substr(0, ns.size() - 9) + "." + ns.substr(ns.size() - 9));
+  }
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("furrow-slam on a generated sequence: complete outputs, ATE, deterministic", "[slam_cli]") {
+  const fs::path seq = smokeSequence();
+  const fs::path o1 = fs::temp_directory_path() / "furrow_slam_cli_o1", o2 = fs::temp_directory_path() / "furrow_slam_cli_o2";
+  fs::remove_all(o1);
+  fs::remove_all(o2);
+  const Result r = runSlam({"--euroc", seq.string(), "--out", o1.string(), "--deterministic"});
+  INFO("stdout: " << r.out << "\nstderr: " << r.err);
+  REQUIRE(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("ATE (SE(3) alignment): rmse") && Catch::Contains("trajectory.png"));
+  CHECK_THAT(r.err, Catch::Contains("deterministic: 91 frames"));
+
+  const auto traj = readTum(o1 / "trajectory.tum");
+  const auto stamps = cameraStamps(seq);
+  REQUIRE(stamps.size() == 91);
+  CHECK(traj.size() >= 45);  // every tracked frame (the first ones may wait for the IMU)
+  CHECK(traj.size() <= 91);
+  for (const auto& row : traj) CHECK(stamps.count(row.stamp) == 1);
+  const auto kfs = readTum(o1 / "keyframes.tum");
+  CHECK(kfs.size() >= 2);
+  CHECK(kfs.size() <= traj.size());
+
+  // the run log: one flat JSON object per line, the player's and the run's summaries
+  std::ifstream log(o1 / "run.jsonl");
+  std::string line;
+  int lines = 0;
+  bool player = false, summary = false;
+  while (std::getline(log, line)) {
+    ++lines;
+    INFO(line);
+    REQUIRE(line.size() > 2);
+    CHECK(line.front() == '{');
+    CHECK(line.back() == '}');
+    CHECK(line.find("\"event\":\"") == 1);
+    CHECK(line.find(":nan") == std::string::npos);  // a non-finite number written as nan
+    CHECK(line.find(":-nan") == std::string::npos);
+    player = player || line.rfind("{\"event\":\"player\"", 0) == 0;
+    summary = summary || line.rfind("{\"event\":\"summary\"", 0) == 0;
+  }
+  CHECK(lines >= 3);
+  CHECK(player);
+  CHECK(summary);
+
+  const std::string ate = readAll(o1 / "ate.json");
+  CHECK_THAT(ate, Catch::Contains("\"align\":\"se3\"") && Catch::Contains("\"rmse\":"));
+  const double rmse = std::strtod(ate.c_str() + ate.find("\"rmse\":") + 7, nullptr);
+  CHECK(std::isfinite(rmse));
+  CHECK(rmse >= 0);
+  CHECK(fs::file_size(o1 / "trajectory.png") > 1000);
+  CHECK(fs::file_size(o1 / "trajectory.svg") > 1000);
+
+  // the same input gives the same trajectory and keyframes, byte for byte
+  const Result r2 = runSlam({"--euroc", seq.string(), "--out", o2.string(), "--no-eval"});
+  REQUIRE(r2.code == 0);
+  CHECK(readAll(o1 / "trajectory.tum") == readAll(o2 / "trajectory.tum"));
+  CHECK(readAll(o1 / "keyframes.tum") == readAll(o2 / "keyframes.tum"));
+  CHECK_FALSE(fs::exists(o2 / "ate.json"));
+  CHECK_THAT(r2.out, !Catch::Contains("ATE"));
+}
+
+TEST_CASE("furrow-slam on real EuRoC: rectified on the fly, no NaN, stand-still ATE", "[slam_cli]") {
+  const fs::path o = fs::temp_directory_path() / "furrow_slam_cli_euroc";
+  fs::remove_all(o);
+  const Result r = runSlam({"--euroc", kEuroc.string(), "--config", kEurocRig.string(), "--out", o.string(),
+                            "--max-frames", "40"});
+  INFO("stdout: " << r.out << "\nstderr: " << r.err);
+  REQUIRE(r.code == 0);
+  CHECK_THAT(r.err, Catch::Contains("rectifying the input") && Catch::Contains("deterministic: 40 frames") &&
+                        Catch::Contains("1 source problems"));  // the 4 unpaired cam1 images
+  CHECK_THAT(r.out, Catch::Contains("first-pose alignment"));  // the MAV stands still
+  const auto traj = readTum(o / "trajectory.tum");
+  CHECK(traj.size() >= 20);
+  CHECK(traj.size() <= 40);
+  CHECK_THAT(readAll(o / "run.jsonl"), Catch::Contains("\"rectified_input\":false") &&
+                                           Catch::Contains("4 image(s) without a partner"));
+  CHECK(fs::exists(o / "ate.json"));
 }
