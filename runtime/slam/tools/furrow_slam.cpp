@@ -268,9 +268,10 @@ int evaluate(const GroundTruth& gt, const fs::path& traj, const fs::path& out_di
 
   std::ostringstream pout, perr;
   const std::string prefix = (out_dir / "trajectory").string();
+  const std::string title = label + " vs ground truth (" + gt.file.filename().string() + ")";
   const std::vector<std::string> plot = {"plot",  "--ref",   gt.file.string(), "--ref-format", gt.format, "--est",
                                          traj.string(), "--est-format", "tum", "--align", align, "--label", label,
-                                         "--out", prefix, "--title", "furrow-slam: " + label + " vs ground truth"};
+                                         "--out", prefix, "--title", title};
   if (eval::runCli(plot, pout, perr) != eval::kExitOk) {
     std::cerr << "furrow-slam: trajectory plot failed: " << perr.str();
     return kExitRuntime;
