@@ -3,7 +3,7 @@
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
 find_package(yaml-cpp REQUIRED)
 
-# Every src/*.cpp is part of the library, except the ROS1 bag reader (below: C++17, rosbag).
+# Every src/*.cpp is part of the library, except the ROS1 bag reader (bag.cmake: rosbag).
 file(GLOB furrow_slam_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(FILTER furrow_slam_sources EXCLUDE REGEX "/bag_[^/]*\\.cpp$")
 add_library(furrow_slam STATIC ${furrow_slam_sources})
@@ -22,7 +22,7 @@ endif()
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/furrow_slam.cpp)
   add_executable(furrow-slam tools/furrow_slam.cpp)
-  target_link_libraries(furrow-slam PRIVATE furrow_slam)
+  target_link_libraries(furrow-slam PRIVATE furrow_slam furrow::eval)
   furrow_target_options(furrow-slam)
 endif()
 

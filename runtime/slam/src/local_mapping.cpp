@@ -95,6 +95,7 @@ void LocalMapper::process(int map_id, int kf) {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     Map& m = *ctx_.maps[map_id];
     cullPoints(m, kf);
+    if (on_keyframe) on_keyframe(m, kf);
     stage = m.imu_stage;
     nkf = static_cast<int>(m.kfs.size());
     age_s = seconds(m.kfs[kf].t_ns - m.t_created_ns);

@@ -44,6 +44,8 @@ class LocalMapper {
   /// Blocks until every queued keyframe is processed.
   void waitIdle();
   void setFactorSource(BaFactorSource* s) { factors_ = s; }
+  /// Called on the mapping thread, under the context lock, when keyframe `kf` is processed.
+  std::function<void(Map& map, int kf)> on_keyframe;
   /// Called (on the mapping thread) after an IMU initialisation stage.
   std::function<void(int map_id, int stage)> on_imu_stage;
 

@@ -28,14 +28,18 @@ struct Tuning {
   // Keyframes (ORB-SLAM3 stereo-inertial).
   double kf_interval_before_init_s = 0.25, kf_interval_s = 0.5;
   double kf_inlier_ratio = 0.75;
+  double kf_min_interval_s = 0.1;  // never closer (the window must span seconds, not frames)
+  int kf_weak_inliers = 60;
+  double kf_close_min_interval_s = 0.4;  // the ratio and close-point rules wait this long        // below: insert as soon as kf_min_interval_s allows
   int kf_close_tracked = 100, kf_close_creatable = 70;
   int new_points_min = 100;       // create at least this many stereo points per keyframe
   // IMU initialisation (map age [s], keyframes).
   double imu_init_s = 1.0, viba1_s = 5.0, viba2_s = 15.0;
   int imu_init_keyframes = 10;
   // Standstill: median image motion of the tracked points [px] and IMU spread.
-  double still_flow_px = 0.35, still_gyro_radps = 0.02;
-  double zero_velocity_sigma_mps = 0.005;
+  double still_flow_px = 0.35, still_gyro_radps = 0.02, still_accel_mps2 = 0.08;
+  double zero_velocity_sigma_mps = 0.01;
+  double ref_velocity_sigma_mps = 0.05;  // prior on the reference frame's velocity in tracking
   // Keyframes kept with their features behind the newest (older ones are slimmed).
   int keep_features_keyframes = 40;
 };

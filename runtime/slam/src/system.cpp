@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <deque>
+#include "furrow/slam/loose_fusion.hpp"
+#include "gnss_fusion.hpp"
 #include "local_mapping.hpp"
 #include "tracking.hpp"
 
@@ -42,8 +44,10 @@ struct System::Impl {
   TimeNs last_frame_ns = std::numeric_limits<TimeNs>::min();
   TimeNs last_gnss_ns = std::numeric_limits<TimeNs>::min();
   std::vector<FramePose> frames;
-  std::int64_t gnss_fixes = 0;
+  std::int64_t gnss_fixes = 0, gnss_rejected = 0;
   double imu_period_s;
+  std::unique_ptr<detail::GnssFusion> tight;
+  std::unique_ptr<LooseFusion> loose;
 
   Impl(const RigConfig& rig, const SystemOptions& o, RunLog* log)
       : ctx(rig, o, log),
@@ -51,6 +55,15 @@ struct System::Impl {
         tracker(
             ctx, [this](int map, int kf) { mapper.enqueue(map, kf); }, [] {}),
         imu_period_s(rig.imu_rate_hz > 0 ? 1.0 / rig.imu_rate_hz : 0.005) {
+    if (o.mode == FusionMode::kTight) {
+      tight = std::make_unique<detail::GnssFusion>(ctx, detail::GnssOptions{});
+      mapper.setFactorSource(tight.get());
+      mapper.on_keyframe = [this](detail::Map& m, int kf) { tight->onKeyframe(m, kf); };
+    } else if (o.mode == FusionMode::kLoose) {
+      LooseFusionOptions lo;
+      lo.t_B_A_m = rig.lever_arm_m;
+      loose = std::make_unique<LooseFusion>(lo);
+    }
     mapper.start();
   }
 
@@ -142,6 +155,7 @@ FramePose System::addStereo(const StereoImages& stamped) {
   if (out.tracking == TrackingState::kWaitingForImu) return out;
   if (out.keyframe && I.ctx.options.deterministic) I.mapper.waitIdle();
   I.frames.push_back(out);
+  if (I.loose) I.loose->addOdometry(out.t_ns, out.state.T_W_B, out.map_id);
   if (on_frame) on_frame(out);
   return out;
 }
@@ -156,9 +170,64 @@ void System::addGnss(const gnss::Fix& stamped) {
     return;
   }
   I.last_gnss_ns = fix.t_ns;
+  std::string why;
+  if (I.tight) {
+    if (!I.tight->addFix(fix, why)) {
+      ++I.gnss_rejected;
+      I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", why));
+    }
+  } else if (I.loose) {
+    const FixStatus st = I.loose->addFix(fix);
+    if (st != FixStatus::kAccepted) {
+      ++I.gnss_rejected;
+      I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", toString(st)));
+    }
+  }
 }
 
-void System::finish() { impl_->mapper.waitIdle(); }
+void System::finish() {
+  impl_->mapper.waitIdle();
+  if (impl_->loose) impl_->loose->optimize();
+  const Stats s = stats();
+  impl_->ctx.log_line(JsonLine("summary").add("frames", s.frames).add("keyframes", s.keyframes)
+                          .add("map_points", s.map_points).add("resets", s.resets).add("imu_initialised", s.imu_initialised)
+                          .add("gnss_fixes", s.gnss_fixes).add("gnss_rejected", s.gnss_rejected)
+                          .add("gnss_attached", s.gnss_attached).add("gnss_unattached", s.gnss_unattached)
+                          .add("gnss_factor_uses", s.gnss_factor_uses).add("gnss_gated", s.gnss_gated));
+}
+
+std::optional<System::GeoReference> System::geoReference() const {
+  Impl& I = *impl_;
+  int n_maps = 0;
+  {
+    std::lock_guard<std::mutex> lock(I.ctx.mutex);
+    n_maps = static_cast<int>(I.ctx.maps.size());
+  }
+  if (I.tight) {
+    for (int id = n_maps - 1; id >= 0; --id) {
+      if (const auto g = I.tight->geoFrame(id)) {
+        // A0 coordinates: p_A0 = R_A0_W (p_W - p_W_A0), the antenna origin at the ENU anchor.
+        GeoReference r;
+        r.map_id = id;
+        r.lat_deg = g->anchor.lat_deg, r.lon_deg = g->anchor.lon_deg, r.h_m = g->anchor.h_m;
+        r.T_E_W = SE3d(g->R_A0_W, -(g->R_A0_W * g->p_W_A0));
+        return r;
+      }
+    }
+  } else if (I.loose && I.loose->enu().anchored()) {
+    for (int id = n_maps - 1; id >= 0; --id) {
+      if (const auto T = I.loose->T_E_W(id)) {
+        GeoReference r;
+        r.map_id = id;
+        const auto& a = I.loose->enu().anchor();
+        r.lat_deg = a.lat_deg, r.lon_deg = a.lon_deg, r.h_m = a.h_m;
+        r.T_E_W = *T;
+        return r;
+      }
+    }
+  }
+  return std::nullopt;
+}
 
 const std::vector<FramePose>& System::frames() const { return impl_->frames; }
 
@@ -179,12 +248,39 @@ std::vector<FramePose> System::keyframes() const {
   return out;
 }
 
-std::vector<FramePose> System::trajectory() const { return impl_->frames; }
+std::vector<FramePose> System::trajectory() const {
+  if (!impl_->loose) return impl_->frames;
+  // Loose: the pose graph's smoothed poses (one per frame, in time order), in its ENU frame.
+  std::vector<FramePose> out = impl_->frames;
+  const std::vector<FusedPose> fused = impl_->loose->trajectory();
+  std::size_t j = 0;
+  for (auto& p : out) {
+    while (j < fused.size() && fused[j].t_ns < p.t_ns) ++j;
+    if (j < fused.size() && fused[j].t_ns == p.t_ns) {
+      const SE3d T_E_W = fused[j].T_E_B * p.state.T_W_B.inverse();
+      p.state.T_W_B = fused[j].T_E_B;
+      p.state.v_W = T_E_W.so3() * p.state.v_W;
+    }
+  }
+  return out;
+}
 
 System::Stats System::stats() const {
   Stats s;
   s.frames = static_cast<std::int64_t>(impl_->frames.size());
   s.gnss_fixes = impl_->gnss_fixes;
+  s.gnss_rejected = impl_->gnss_rejected;
+  if (impl_->tight) {
+    const auto g = impl_->tight->stats();
+    s.gnss_attached = g.attached;
+    s.gnss_unattached = g.no_keyframe + g.before_init;
+    s.gnss_factor_uses = g.used;
+    s.gnss_gated = g.gated;
+  } else if (impl_->loose) {
+    const auto g = impl_->loose->stats();
+    s.gnss_attached = g.fixes_associated;
+    s.gnss_unattached = g.rejected_no_pose;
+  }
   std::lock_guard<std::mutex> lock(impl_->ctx.mutex);
   for (const auto& m : impl_->ctx.maps) {
     s.keyframes += static_cast<std::int64_t>(m->kfs.size());

@@ -142,9 +142,12 @@ int Tracker::optimizeFrame(FrameState& f, const NavStated& ref, const imu::ImuPr
   const int b_pose = P.addPose(&pose), b_v = P.addVector3(&v), b_bg = P.addVector3(&bg), b_ba = P.addVector3(&ba);
   const int rb_pose = P.addPose(&r_pose), rb_v = P.addVector3(&r_v), rb_bg = P.addVector3(&r_bg),
             rb_ba = P.addVector3(&r_ba);
-  for (int b : {rb_pose, rb_v, rb_bg, rb_ba}) P.setFixed(b);
+  for (int b : {rb_pose, rb_bg, rb_ba}) P.setFixed(b);
   bool inertial = false;
   if (pre && pre->durationNs() > 0) {
+    // The reference's velocity is re-estimated under a prior: with it held, an error in it
+    // would push the frame along a wrong path that the (much stiffer) IMU term cannot leave.
+    P.addResidual(residuals::Vec3Prior<double>(ref.v_W), {rb_v}, Mat3<double>::Identity() / tu.ref_velocity_sigma_mps);
     try {
       residuals::InertialResidual<double> res(*pre, ctx_.gravity_W);
       const Mat9<double> L = res.sqrtInformation();
@@ -159,7 +162,7 @@ int Tracker::optimizeFrame(FrameState& f, const NavStated& ref, const imu::ImuPr
   }
   if (!inertial) {
     // No IMU constraint: hold velocity and biases.
-    P.setFixed(b_v), P.setFixed(b_bg), P.setFixed(b_ba);
+    P.setFixed(b_v), P.setFixed(b_bg), P.setFixed(b_ba), P.setFixed(rb_v);
   }
   if (stationary && inertial) {
     P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_v},
@@ -226,6 +229,10 @@ int Tracker::optimizeFrame(FrameState& f, const NavStated& ref, const imu::ImuPr
   for (std::size_t k = 0; k < obs.size(); ++k)
     if (outlier[k]) f.mp[obs[k].feature] = -1;
   if (inliers >= 10 && pose.translation().allFinite() && v.allFinite()) {
+    if (!inertial && f.t_ns > ref.t_ns) {
+      // Visual only (before IMU initialisation): the velocity from the two poses.
+      v = (pose.translation() - ref.T_W_B.translation()) / (static_cast<double>(f.t_ns - ref.t_ns) * 1e-9);
+    }
     f.state.T_W_B = pose;
     f.state.v_W = v;
     f.state.b_g = bg;
@@ -254,7 +261,9 @@ bool Tracker::needKeyframe(const FrameState& f, int inliers, bool stationary, co
   if (map.imu_stage == 0) return !stationary && dt >= tu.kf_interval_before_init_s;
   if (stationary) return false;  // standstill: no new keyframes until the robot moves
   if (dt >= tu.kf_interval_s) return true;
-  if (dt < 0.1) return false;
+  if (dt < tu.kf_min_interval_s) return false;
+  if (inliers < tu.kf_weak_inliers) return true;  // tracking about to fail: a keyframe now
+  if (dt < tu.kf_close_min_interval_s) return false;
   if (inliers < tu.kf_inlier_ratio * ref_kf_points_) return true;
   int close_tracked = 0, close_free = 0;
   for (std::size_t i = 0; i < f.mp.size(); ++i) {
@@ -281,6 +290,8 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
     kf.mp = f.mp;
     for (std::size_t i = 0; i < kf.mp.size(); ++i)
       if (kf.mp[i] >= 0) m.points[kf.mp[i]].obs.emplace_back(kf.id, static_cast<int>(i));
+    int tracked = 0;
+    for (int id : kf.mp) tracked += id >= 0;
     // New stereo points: every close one, and at least new_points_min of the nearest.
     std::vector<int> idx;
     for (std::size_t i = 0; i < kf.mp.size(); ++i)
@@ -302,8 +313,9 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
       ++created;
     }
     f.mp = kf.mp;
-    ref_kf_points_ = 0;
-    for (int id : kf.mp) ref_kf_points_ += id >= 0;
+    // The reference for "tracking weakens": points tracked into this keyframe (all of its
+    // points for a map's first keyframe).
+    ref_kf_points_ = kf.id == 0 ? created : tracked;
     m.kfs.push_back(std::move(kf));
     m.live_points += created;
     map_id = m.id;
@@ -311,7 +323,7 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
   last_kf_ = kf_id;
   pre_kf_.emplace(ctx_.rig.imu_noise, f.state.b_g, f.state.b_a, f.t_ns);
   ctx_.log_line(JsonLine("keyframe").add("t_ns", static_cast<std::int64_t>(f.t_ns)).add("map", map_id)
-                    .add("kf", kf_id).add("new_points", created).add("tracked", ref_kf_points_ - created));
+                    .add("kf", kf_id).add("new_points", created).add("tracked", kf_id == 0 ? 0 : ref_kf_points_));
   keyframe_inserted_(map_id, kf_id);
 }
 
@@ -340,11 +352,10 @@ void Tracker::startMap(FrameState& f, const std::vector<imu::ImuSampled>& recent
                       .add("previous_keyframes", prev_kfs));
     new_map_started_();
   }
+  // The next frame predicts from the keyframe once local mapping has processed it (the version
+  // check in track()); reading the version here would race with the mapper.
+  map_version_seen_ = -1;
   insertKeyframe(f, false);
-  {
-    std::lock_guard<std::mutex> lock(ctx_.mutex);
-    map_version_seen_ = ctx_.maps.back()->version;
-  }
 }
 
 FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuSampled>& imu,
@@ -354,6 +365,7 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
   FrameState f;
   f.t_ns = images.t_ns;
   f.feats = extract(images);
+  const auto t_extracted = std::chrono::steady_clock::now();
   f.mp.assign(f.feats.f.size(), -1);
   std::vector<int> dist(f.feats.f.size(), 256);
   int stereo = 0;
@@ -399,7 +411,6 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
       }
       cands = localMap(m);
     }
-    (void)imu_stage;
     try {
       f.state = pre->predict(ref, ctx_.gravity_W);
     } catch (const Error&) {
@@ -410,13 +421,26 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     const bool was_ok = state_ == TrackingState::kOk;
     matched = matchByProjection(f, cands, was_ok ? tu.radius_first_px : tu.radius_lost_px, f.mp, dist);
     flow = medianFlow(f);
-    double gyro_dev = 0;
-    for (const auto& s : imu) gyro_dev = std::max(gyro_dev, (s.gyro - f.state.b_g).norm());
-    stationary = was_ok && flow < tu.still_flow_px && gyro_dev < tu.still_gyro_radps;
-    inliers = optimizeFrame(f, ref, pre, cands, stationary);
+    // Standstill: no image motion (feature positions are integer at level 0, so this alone
+    // cannot see a slow start), no rotation, and a specific force constant and equal to gravity.
+    double gyro_dev = 0, accel_dev = 0;
+    Vec3<double> a_mean = Vec3<double>::Zero();
+    for (const auto& s : imu) a_mean += s.accel;
+    if (!imu.empty()) a_mean /= static_cast<double>(imu.size());
+    for (const auto& s : imu) {
+      gyro_dev = std::max(gyro_dev, (s.gyro - f.state.b_g).norm());
+      accel_dev = std::max(accel_dev, (s.accel - a_mean).norm());
+    }
+    const double g_dev = std::abs((a_mean - f.state.b_a).norm() - ctx_.rig.gravity_mps2);
+    stationary = was_ok && !imu.empty() && flow < tu.still_flow_px && gyro_dev < tu.still_gyro_radps &&
+                 accel_dev < tu.still_accel_mps2 && g_dev < tu.still_accel_mps2;
+    // Before the IMU is initialised its biases are unknown: tracking is visual (ORB-SLAM3),
+    // the IMU only predicts.
+    const imu::ImuPreintegration<double>* pre_opt = imu_stage > 0 ? pre : nullptr;
+    inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
     if (inliers >= tu.min_inliers) {
       matched += matchByProjection(f, cands, tu.radius_second_px, f.mp, dist);
-      inliers = optimizeFrame(f, ref, pre, cands, stationary);
+      inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
     }
     const int needed = was_ok ? tu.min_inliers : tu.recover_inliers;
     if (inliers >= needed) {
@@ -470,7 +494,9 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
   }
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   ctx_.log_line(JsonLine("frame").add("t_ns", static_cast<std::int64_t>(out.t_ns)).add("state", toString(state_))
-                    .add("track_ms", ms).add("features", last_.feats.f.size()).add("stereo", stereo)
+                    .add("track_ms", ms)
+                    .add("extract_ms", std::chrono::duration<double, std::milli>(t_extracted - t0).count())
+                    .add("features", last_.feats.f.size()).add("stereo", stereo)
                     .add("matched", matched).add("inliers", inliers).add("keyframe", keyframe)
                     .add("stationary", stationary).add("flow_px", flow));
   return out;

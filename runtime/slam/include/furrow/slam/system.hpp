@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 #include "furrow/slam/config.hpp"
@@ -88,9 +89,24 @@ class System {
   /// trajectory after `finish()`), in time order.
   std::vector<FramePose> trajectory() const;
 
+  /// Where the trajectory of a map sits on the Earth, once GNSS is aligned (tight: the
+  /// paper's A0 and R_A0_W; loose: the pose graph's ENU frame E).
+  struct GeoReference {
+    int map_id = 0;
+    double lat_deg = 0, lon_deg = 0, h_m = 0;  ///< origin of the ENU frame (WGS84)
+    SE3d T_E_W;                                ///< world (map) frame → ENU frame [m]
+  };
+  /// The geo-reference of the newest map that has one (nullopt in vi mode or before alignment).
+  std::optional<GeoReference> geoReference() const;
+
   struct Stats {
     std::int64_t frames = 0, keyframes = 0, map_points = 0, resets = 0;
-    std::int64_t gnss_fixes = 0, gnss_used = 0, gnss_discarded = 0;
+    std::int64_t gnss_fixes = 0;      ///< fixes received
+    std::int64_t gnss_rejected = 0;   ///< refused at the door (covariance, quality, time order)
+    std::int64_t gnss_attached = 0;   ///< associated with a keyframe (tight) / a pose (loose)
+    std::int64_t gnss_unattached = 0; ///< no keyframe near in time, or before IMU initialisation
+    std::int64_t gnss_factor_uses = 0;///< GNSS residuals added over all local BAs (tight)
+    std::int64_t gnss_gated = 0;      ///< residuals refused by the χ² innovation gate (tight)
     bool imu_initialised = false;
   };
   Stats stats() const;

@@ -1,0 +1,83 @@
+#!/usr/bin/env bash
+# The paper's Table 1 on furrow's generated sequences: each sequence x mode (vi, loose, tight)
+# x N runs of furrow-slam, ATE (SE(3) alignment) by furrow-eval, and the Markdown table in the
+# paper's format (mean (std), best in bold, change against vi). Also the raw error of the GNSS
+# fixes themselves (gnss.csv vs the RTK-free truth) and a smoothness figure (RMS of the second
+# difference of position) per run. A benchmark, not a test: it takes hours at full length.
+#
+#   bench/slam/table1.sh [--build DIR] [--work DIR] [--runs N] [--duration S] [--realtime]
+#                        [--sequences "rosario_like_01 rosario_like_02 ..."]
+#
+# Defaults: build/ , /tmp/furrow-table1, 5 runs, full-length scenarios, deterministic mode
+# (5 identical runs then give std 0: use --realtime for the paper's run-to-run spread).
+set -euo pipefail
+here=$(cd "$(dirname "$0")/../.." && pwd)
+build="$here/build"; work=/tmp/furrow-table1; runs=5; duration=""; mode_flag="--deterministic"
+sequences="rosario_like_01 rosario_like_02 rosario_like_03 rosario_like_04 rosario_like_05 rosario_like_06"
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --build) build=$2; shift 2 ;;
+    --work) work=$2; shift 2 ;;
+    --runs) runs=$2; shift 2 ;;
+    --duration) duration=$2; shift 2 ;;
+    --realtime) mode_flag="--realtime"; shift ;;
+    --sequences) sequences=$2; shift 2 ;;
+    -h|--help) sed -n 2,13p "$0"; exit 0 ;;
+    *) echo "table1.sh: unknown argument $1" >&2; exit 2 ;;
+  esac
+done
+sim="$build/runtime/sim/furrow-sim"; slam="$build/runtime/slam/furrow-slam"; ev="$build/runtime/eval/furrow-eval"
+for b in "$sim" "$slam" "$ev"; do [[ -x $b ]] || { echo "table1.sh: $b not built" >&2; exit 2; }; done
+mkdir -p "$work"
+results="$work/results.csv"; extra="$work/extra.csv"
+echo "method,sequence,ate_m" > "$results"
+echo "method,sequence,run,ate_m,smoothness_m,wall_s,gnss_attached" > "$extra"
+for seq in $sequences; do
+  dir="$work/seq/$seq${duration:+_${duration}s}"
+  if [[ ! -f $dir/furrow.yaml ]]; then
+    "$sim" --scenario "$here/configs/sim/$seq.yaml" ${duration:+--duration $duration} --out "$dir" >/dev/null
+  fi
+  for mode in vi loose tight; do
+    for ((r = 1; r <= runs; r++)); do
+      out="$work/runs/$seq/$mode/$r"; mkdir -p "$out"
+      t0=$(date +%s.%N)
+      if "$slam" --euroc "$dir" --out "$out" --mode "$mode" $mode_flag --no-eval > "$out/stdout.txt" 2> "$out/stderr.txt"; then
+        t1=$(date +%s.%N)
+        ate=$("$ev" ape --ref "$dir/groundtruth.tum" --est "$out/trajectory.tum" --json |
+              python3 -c 'import json,sys; print(json.load(sys.stdin)["rmse"])')
+        smooth=$(python3 - "$out/trajectory.tum" <<'PY'
+import sys, math
+p = [list(map(float, l.split()[1:4])) for l in open(sys.argv[1]) if l.strip() and not l.startswith('#')]
+d2 = [sum((p[i+1][k] - 2*p[i][k] + p[i-1][k])**2 for k in range(3)) for i in range(1, len(p) - 1)]
+print(math.sqrt(sum(d2) / max(1, len(d2))))
+PY
+)
+        att=$(grep -o '"gnss_attached":[0-9]*' "$out/run.jsonl" | tail -1 | cut -d: -f2 || true)
+        echo "$mode,$seq,$ate" >> "$results"
+        echo "$mode,$seq,$r,$ate,$smooth,$(echo "$t1 - $t0" | bc),${att:-}" >> "$extra"
+      else
+        echo "$mode,$seq,fail" >> "$results"
+      fi
+    done
+  done
+  # The fixes' own error: conventional receiver vs the antenna truth (gnss_rtk.csv is RTK-grade).
+  python3 - "$dir" >> "$work/gnss_raw.txt" <<'PY'
+import sys, math, csv
+d = sys.argv[1]
+def rows(f):
+    return [r for r in csv.reader(l for l in open(f) if not l.startswith('#'))]
+a = {int(r[0]): r for r in rows(d + '/gnss.csv')}
+b = {int(r[0]): r for r in rows(d + '/gnss_rtk.csv')}
+R = 6378137.0
+e = []
+for t, r in a.items():
+    if t not in b: continue
+    la, lo, h = map(float, r[1:4]); lb, lob, hb = map(float, b[t][1:4])
+    dn = math.radians(la - lb) * R; de = math.radians(lo - lob) * R * math.cos(math.radians(lb)); du = h - hb
+    e.append(dn * dn + de * de + du * du)
+print(f"{d}: raw GNSS error rms {math.sqrt(sum(e) / len(e)):.3f} m over {len(e)} fixes")
+PY
+done
+"$ev" table --results "$results" --baseline vi | tee "$work/table1.md"
+cat "$work/gnss_raw.txt"
+echo "per-run figures: $extra"

@@ -1,0 +1,225 @@
+#include "gnss_fusion.hpp"
+
+#include <cmath>
+#include "furrow/residuals/gnss_position.hpp"
+#include "furrow/residuals/priors.hpp"
+#include "furrow/solver/noise.hpp"
+
+namespace furrow::slam::detail {
+
+namespace {
+double seconds(TimeNs dt) { return static_cast<double>(dt) * 1e-9; }
+}  // namespace
+
+GnssFusion::GnssFusion(Context& ctx, const GnssOptions& options) : ctx_(ctx), opt_(options) {}
+
+bool GnssFusion::addFix(const gnss::Fix& in, std::string& why) {
+  gnss::Fix fix = in;
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++stats_.received;
+  auto reject = [&](std::string w) {
+    ++stats_.rejected_input;
+    why = std::move(w);
+    return false;
+  };
+  if (!std::isfinite(fix.lat_deg) || !std::isfinite(fix.lon_deg) || !std::isfinite(fix.h_ellipsoid_m) ||
+      std::abs(fix.lat_deg) > 90 || std::abs(fix.lon_deg) > 180)
+    return reject("position not finite or out of range");
+  if (fix.quality == gnss::FixQuality::kNone) return reject("receiver reports no fix");
+  if (fix.satellites > 0 && fix.satellites < opt_.min_satellites) return reject("too few satellites");
+  if (fix.hdop > opt_.max_hdop) return reject("HDOP above the gate");
+  if (fix.cov_enu_m2.isZero(0.0)) return reject("zero covariance");
+  try {
+    fix.cov_enu_m2 = gnss::applyFloor(fix.cov_enu_m2, opt_.covariance);
+  } catch (const Error& e) {
+    return reject(std::string("covariance: ") + e.what());
+  }
+  pending_.push_back(fix);
+  while (pending_.size() > 2000) {  // no keyframes for minutes: keep the newest
+    pending_.pop_front();
+    ++stats_.no_keyframe;
+  }
+  return true;
+}
+
+void GnssFusion::onKeyframe(Map& m, int kf) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (maps_.empty() || maps_.back().map_id != m.id) {
+    MapState s;
+    s.map_id = m.id;
+    maps_.push_back(std::move(s));
+  }
+  const TimeNs t_k = m.kfs[kf].t_ns;
+  const TimeNs thr = static_cast<TimeNs>(opt_.assoc_max_dt_s * 1e9);
+  while (!pending_.empty() && pending_.front().t_ns <= t_k) {
+    const gnss::Fix fix = pending_.front();
+    pending_.pop_front();
+    int best = kf;
+    TimeNs dt = t_k - fix.t_ns;
+    if (kf > 0 && std::abs(fix.t_ns - m.kfs[kf - 1].t_ns) < dt) {
+      best = kf - 1;
+      dt = std::abs(fix.t_ns - m.kfs[kf - 1].t_ns);
+    }
+    if (dt > thr) {
+      ++stats_.no_keyframe;
+      continue;
+    }
+    if (m.imu_stage == 0) {
+      ++stats_.before_init;
+      continue;
+    }
+    attach(m, best, fix);
+  }
+  MapState& s = maps_.back();
+  if (s.anchored && !s.aligned) tryAlign(m);
+}
+
+void GnssFusion::attach(Map& m, int kf, const gnss::Fix& fix) {
+  MapState& s = maps_.back();
+  if (!s.anchored) {
+    s.enu = gnss::LocalEnu::atFix(fix);
+    s.T_W_B0 = m.kfs[kf].state.T_W_B;
+    s.p_W_A0 = s.T_W_B0 * ctx_.rig.lever_arm_m;
+    s.anchored = true;
+    ++stats_.anchors;
+    ctx_.log_line(JsonLine("gnss_anchor").add("map", m.id).add("kf", kf).add("t_ns", static_cast<std::int64_t>(fix.t_ns))
+                      .add("lat_deg", fix.lat_deg).add("lon_deg", fix.lon_deg).add("h_m", fix.h_ellipsoid_m));
+  }
+  GnssObservation o;
+  o.t_ns = fix.t_ns;
+  o.z_A0_m = s.enu.toEnu(fix);
+  o.cov_m2 = fix.cov_enu_m2;
+  m.kfs[kf].gnss.push_back(o);
+  s.attached.emplace_back(kf, static_cast<int>(m.kfs[kf].gnss.size()) - 1);
+  ++stats_.attached;
+}
+
+void GnssFusion::tryAlign(const Map& m) {
+  MapState& s = maps_.back();
+  const int need = opt_.alignment.n_pairs > 0 ? opt_.alignment.n_pairs : 20;
+  if (static_cast<int>(s.attached.size()) < need) return;
+  std::vector<Vec3<double>> p_A0, p_W;
+  for (const auto& [k, i] : s.attached) {
+    const KeyFrame& K = m.kfs[k];
+    const GnssObservation& o = K.gnss[i];
+    p_A0.push_back(o.z_A0_m);
+    // The antenna at the fix time: the keyframe's antenna moved with its velocity.
+    p_W.push_back(K.state.T_W_B * ctx_.rig.lever_arm_m + K.state.v_W * seconds(o.t_ns - K.t_ns));
+  }
+  gnss::AlignmentConfig cfg = opt_.alignment;
+  // The paper aligns on the first 20; when they do not observe the rotation, wait and use all.
+  cfg.n_pairs = static_cast<int>(s.attached.size()) > need ? 0 : need;
+  const gnss::GnssAlignment a = gnss::alignGnssToWorld(p_A0, p_W, cfg);
+  if (!a.ok) {
+    if (a.reason != s.last_refusal)
+      ctx_.log_line(JsonLine("gnss_align_wait").add("map", m.id).add("pairs", s.attached.size()).add("why", a.reason));
+    s.last_refusal = a.reason;
+    return;
+  }
+  s.R_A0_W = a.T_W_A0.so3().inverse();
+  // The origin of A0 in W from the fit over all pairs, not the antenna pose at the first fix:
+  // the paper's choice makes the first fix's own error (σ per axis) a bias of every residual.
+  if (opt_.origin_from_alignment) s.p_W_A0 = a.T_W_A0.translation();
+  s.aligned = true;
+  s.bias_t_ns = m.kfs.back().t_ns;
+  ctx_.log_line(JsonLine("gnss_aligned").add("map", m.id).add("pairs", a.n_used).add("rms_m", a.rms_m)
+                    .add("yaw_std_deg", a.yaw_std_deg).add("horizontal_spread_m", a.horizontal_spread_m));
+}
+
+void GnssFusion::collect(const Map& map, const std::vector<int>& kfs) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  items_.clear();
+  rids_.clear();
+  ba_map_ = -1;
+  bias_block_ = -1;
+  if (maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return;
+  const MapState& s = maps_.back();
+  ba_map_ = map.id;
+  ba_bias_ = s.bias;
+  ba_t_ns_ = s.bias_t_ns;
+  for (int k : kfs) ba_t_ns_ = std::max(ba_t_ns_, map.kfs[k].t_ns);
+  for (int k : kfs) {
+    const KeyFrame& K = map.kfs[k];
+    for (int i = 0; i < static_cast<int>(K.gnss.size()); ++i) {
+      const GnssObservation& o = K.gnss[i];
+      Vec3<double> z = o.z_A0_m;
+      if (opt_.propagate) z -= s.R_A0_W * (K.state.v_W * seconds(o.t_ns - K.t_ns));
+      items_.push_back({k, i, z, o.cov_m2});
+    }
+  }
+}
+
+void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
+  if (ba_map_ < 0 || items_.empty()) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  MapState& s = maps_.back();
+  std::unordered_map<int, int> slot;
+  for (std::size_t i = 0; i < win.kfs.size(); ++i) slot[win.kfs[i]] = static_cast<int>(i);
+  if (opt_.bias_state) {
+    bias_block_ = P.addVector3(&ba_bias_);
+    const double dt = std::max(0.05, seconds(ba_t_ns_ - s.bias_t_ns));
+    const Vec3<double> sig(std::max(1e-3, opt_.bias_walk_h_mps * std::sqrt(dt)), std::max(1e-3, opt_.bias_walk_h_mps * std::sqrt(dt)),
+                           std::max(1e-3, opt_.bias_walk_v_mps * std::sqrt(dt)));
+    P.addResidual(residuals::Vec3Prior<double>(s.bias), {bias_block_}, Mat3<double>(sig.cwiseInverse().asDiagonal()));
+  }
+  const int newest = win.kfs.empty() ? -1 : *std::max_element(win.kfs.begin(), win.kfs.end());
+  bool newest_gated = false, newest_seen = false;
+  for (const Item& it : items_) {
+    const auto sl = slot.find(it.kf);
+    if (sl == slot.end() || win.fixed[sl->second]) continue;
+    const SE3d& T = (*win.poses)[sl->second];
+    const Vec3<double> r = it.z - s.bias - s.R_A0_W * (T * ctx_.rig.lever_arm_m - s.p_W_A0);
+    const double chi2 = r.dot(it.cov.ldlt().solve(r));
+
+    const bool is_newest = it.kf == newest;
+    newest_seen |= is_newest;
+    if (chi2 > opt_.gate_chi2 && s.consecutive_gated < opt_.regate_after) {
+      ++stats_.gated;
+      newest_gated |= is_newest;
+      continue;
+    }
+    const Mat3<double> L = solver::Gaussian<double, 3>::fromCovariance(it.cov).sqrtInformation();
+    const auto loss = solver::Loss<double>::huber(opt_.huber_sigma);
+    if (opt_.bias_state) {
+      rids_.push_back(P.addResidual(residuals::GnssPositionBias<double>::withAntennaOrigin(it.z, ctx_.rig.lever_arm_m, s.p_W_A0, s.R_A0_W),
+                                    {win.pose_blocks[sl->second], bias_block_}, L, loss));
+    } else {
+      rids_.push_back(P.addResidual(residuals::GnssPosition<double>::withAntennaOrigin(it.z, ctx_.rig.lever_arm_m, s.p_W_A0, s.R_A0_W),
+                                    {win.pose_blocks[sl->second]}, L, loss));
+    }
+    ++stats_.used;
+  }
+  if (newest_seen) {
+    if (newest_gated) {
+      ++s.consecutive_gated;
+    } else {
+      if (s.consecutive_gated >= opt_.regate_after)
+        ctx_.log_line(JsonLine("gnss_regated").add("map", s.map_id).add("after", s.consecutive_gated));
+      s.consecutive_gated = 0;
+    }
+  }
+}
+
+void GnssFusion::finish(Map& map, solver::Problem<double>&) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (ba_map_ != map.id || maps_.empty()) return;
+  MapState& s = maps_.back();
+  if (opt_.bias_state && bias_block_ >= 0 && ba_bias_.allFinite()) {
+    s.bias = ba_bias_;
+    s.bias_t_ns = ba_t_ns_;
+  }
+}
+
+std::optional<GnssFusion::GeoFrame> GnssFusion::geoFrame(int map_id) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (const auto& s : maps_)
+    if (s.map_id == map_id && s.aligned) return GeoFrame{s.map_id, s.enu.anchor(), s.R_A0_W, s.p_W_A0, s.bias};
+  return std::nullopt;
+}
+
+GnssFusion::Stats GnssFusion::stats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return stats_;
+}
+
+}  // namespace furrow::slam::detail

@@ -1,0 +1,109 @@
+#pragma once
+// The tightly-coupled GNSS fusion of Cremona et al. 2023 (internal to furrow_slam): fixes are
+// gated, associated with keyframes by time, anchored in the local ENU frame A0 at the first
+// associated fix after IMU initialisation, aligned to W by Umeyama on the first fixes, and
+// added to the local inertial BA as the core's GNSS position factor with a robust kernel.
+// Beyond the paper: receiver-quality gate, covariance floor, χ² gating of innovations against
+// the current estimate (with re-acceptance after a run of rejections, e.g. after a dropout), an
+// optional random-walk GNSS bias state, and re-anchoring on every new map.
+#include <deque>
+#include <mutex>
+#include <optional>
+#include "furrow/gnss/alignment.hpp"
+#include "furrow/gnss/covariance.hpp"
+#include "furrow/gnss/enu.hpp"
+#include "local_mapping.hpp"
+
+namespace furrow::slam::detail {
+
+struct GnssOptions {
+  double assoc_max_dt_s = 0.1;     // fix ↔ keyframe time threshold [s]
+  bool propagate = true;           // carry the fix to the keyframe time with the keyframe velocity
+  gnss::CovarianceConfig covariance{5.0, 10.0, 0.15, 0.25};  // defaults, floors [m]
+  double huber_sigma = 2.7955;     // √7.815 (3 dof, 95 %)
+  double gate_chi2 = 16.27;        // innovation gate (3 dof, 99.9 %)
+  int regate_after = 8;            // consecutive rejected fixes after which the gate is reopened
+  int min_satellites = 4;
+  double max_hdop = 5.0;
+  // R_A0_W from the first 20 pairs. The paper fits SE(3); with W gravity-aligned by the IMU
+  // only yaw is unknown, and the 4-DoF fit is far better conditioned on a field's flat,
+  // nearly straight first metres (measured: see the issue note).
+  // Wait until yaw is observable to better than max_yaw_std_deg: a 2° error there is 1.7 m
+  // at 50 m from the origin, which the local BA cannot undo once R_A0_W is held.
+  gnss::AlignmentConfig alignment{gnss::AlignmentModel::kPositionYaw, 20, 8.0, 0.5, 0.5};
+  bool origin_from_alignment = true;  // A0's origin in W from the fit (false: the paper's first fix)
+  bool bias_state = false;            // estimate a random-walk GNSS bias in A0
+  double bias_walk_h_mps = 0.002, bias_walk_v_mps = 0.01;  // bias diffusion [m/√s]
+  double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
+};
+
+class GnssFusion final : public BaFactorSource {
+ public:
+  GnssFusion(Context& ctx, const GnssOptions& options);
+
+  /// A fix from the sensor stream (tracking thread). Returns false with `why` when it is
+  /// rejected at the door (bad covariance, receiver quality).
+  bool addFix(const gnss::Fix& fix, std::string& why);
+  /// Associates the waiting fixes with keyframe `kf` and its predecessor (mapping thread,
+  /// under the context lock); anchors A0 and aligns when due.
+  void onKeyframe(Map& m, int kf);
+
+  void collect(const Map& map, const std::vector<int>& kfs) override;
+  void add(solver::Problem<double>& problem, const BaWindow& window) override;
+  void finish(Map& map, solver::Problem<double>& problem) override;
+
+  /// The geo-reference of a map, once aligned.
+  struct GeoFrame {
+    int map_id = -1;
+    gnss::Geodetic anchor;   // A0 origin (antenna at the first fix)
+    SO3<double> R_A0_W;
+    Vec3<double> p_W_A0 = Vec3<double>::Zero();
+    Vec3<double> bias_A0 = Vec3<double>::Zero();
+  };
+  std::optional<GeoFrame> geoFrame(int map_id) const;
+
+  struct Stats {
+    std::int64_t received = 0, rejected_input = 0, before_init = 0, no_keyframe = 0, attached = 0;
+    std::int64_t used = 0, gated = 0, anchors = 0;
+  };
+  Stats stats() const;
+
+ private:
+  struct MapState {
+    int map_id = -1;
+    bool anchored = false, aligned = false;
+    gnss::LocalEnu enu;
+    SE3d T_W_B0;
+    Vec3<double> p_W_A0 = Vec3<double>::Zero();
+    SO3<double> R_A0_W;
+    std::vector<std::pair<int, int>> attached;  // (kf, index in kf.gnss) in time order
+    Vec3<double> bias = Vec3<double>::Zero();
+    Mat3<double> bias_cov = Mat3<double>::Zero();
+    TimeNs bias_t_ns = 0;
+    int consecutive_gated = 0;
+    std::string last_refusal;
+  };
+  struct Item {
+    int kf, index;
+    Vec3<double> z;      // in A0, carried to the keyframe time
+    Mat3<double> cov;
+  };
+  void attach(Map& m, int kf, const gnss::Fix& fix);
+  void tryAlign(const Map& m);
+
+  Context& ctx_;
+  GnssOptions opt_;
+  mutable std::mutex mutex_;  // guards pending_, stats_, maps_ (with the context lock held or not)
+  std::deque<gnss::Fix> pending_;
+  std::vector<MapState> maps_;
+  Stats stats_;
+  // Per BA (mapping thread only).
+  std::vector<Item> items_;
+  std::vector<solver::ResidualId> rids_;
+  int ba_map_ = -1;
+  TimeNs ba_t_ns_ = 0;
+  Vec3<double> ba_bias_ = Vec3<double>::Zero();
+  solver::BlockId bias_block_ = -1;
+};
+
+}  // namespace furrow::slam::detail
