@@ -228,6 +228,15 @@ RigConfig loadRigConfig(const fs::path& file) {
   }
   cfg.gnss_rate_hz = k.number("GNSS.rate_hz", 0.0, 0.0, 100.0, "Hz");
   cfg.gnss_sigma_m = k.number("GNSS.sigma_m", 0.0, 0.0, 100.0, "m");
+  cfg.gnss_assoc_max_dt_s = k.number("GNSS.assoc_max_dt_s", 0.1, 0.001, 2.0, "s");
+  {
+    const std::string a = k.text("GNSS.alignment", "posyaw");
+    if (a != "posyaw" && a != "se3") k.failKey("GNSS.alignment", "expected posyaw or se3, got '" + a + "'");
+    cfg.gnss_align_se3 = a == "se3";
+  }
+  cfg.gnss_align_min_spread_m = k.number("GNSS.align_min_spread_m", 8.0, 0.0, 1000.0, "m");
+  cfg.gnss_align_max_yaw_std_deg = k.number("GNSS.align_max_yaw_std_deg", 0.5, 0.01, 45.0, "deg");
+  cfg.gnss_bias_state = k.integer("GNSS.bias_state", 0, 0, 1) == 1;
 
   cfg.cam_time_offset_ns = static_cast<TimeNs>(k.number("Clock.cam_offset_ns", 0.0, -1e9, 1e9, "ns"));
   cfg.gnss_time_offset_ns = static_cast<TimeNs>(k.number("Clock.gnss_offset_ns", 0.0, -1e10, 1e10, "ns"));

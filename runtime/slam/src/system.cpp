@@ -56,7 +56,13 @@ struct System::Impl {
             ctx, [this](int map, int kf) { mapper.enqueue(map, kf); }, [] {}),
         imu_period_s(rig.imu_rate_hz > 0 ? 1.0 / rig.imu_rate_hz : 0.005) {
     if (o.mode == FusionMode::kTight) {
-      tight = std::make_unique<detail::GnssFusion>(ctx, detail::GnssOptions{});
+      detail::GnssOptions go;
+      go.assoc_max_dt_s = rig.gnss_assoc_max_dt_s;
+      go.alignment.model = rig.gnss_align_se3 ? gnss::AlignmentModel::kSe3 : gnss::AlignmentModel::kPositionYaw;
+      go.alignment.min_horizontal_spread_m = rig.gnss_align_min_spread_m;
+      go.alignment.max_yaw_std_deg = rig.gnss_align_max_yaw_std_deg;
+      go.bias_state = rig.gnss_bias_state;
+      tight = std::make_unique<detail::GnssFusion>(ctx, go);
       mapper.setFactorSource(tight.get());
       mapper.on_keyframe = [this](detail::Map& m, int kf) { tight->onKeyframe(m, kf); };
     } else if (o.mode == FusionMode::kLoose) {
@@ -189,7 +195,7 @@ void System::finish() {
   impl_->mapper.waitIdle();
   if (impl_->loose) impl_->loose->optimize();
   const Stats s = stats();
-  impl_->ctx.log_line(JsonLine("summary").add("frames", s.frames).add("keyframes", s.keyframes)
+  impl_->ctx.log_line(JsonLine("system_summary").add("frames", s.frames).add("keyframes", s.keyframes)
                           .add("map_points", s.map_points).add("resets", s.resets).add("imu_initialised", s.imu_initialised)
                           .add("gnss_fixes", s.gnss_fixes).add("gnss_rejected", s.gnss_rejected)
                           .add("gnss_attached", s.gnss_attached).add("gnss_unattached", s.gnss_unattached)

@@ -397,13 +397,13 @@ int run(const Options& o) {
                 .add("resets", st.resets)
                 .add("imu_initialised", st.imu_initialised)
                 .add("gnss_fixes", st.gnss_fixes)
-                .add("gnss_used", st.gnss_used)
+                .add("gnss_attached", st.gnss_attached)
                 .add("frames_dropped", ps.frames_dropped));
   std::cout << "furrow-slam: " << written << " poses -> " << traj_path.string() << ", " << n_kf << " keyframes -> "
             << kf_path.string() << ", log " << (o.out / "run.jsonl").string() << "\n"
             << "map: " << st.keyframes << " keyframes, " << st.map_points << " map points, " << st.resets
             << " resets, IMU " << (st.imu_initialised ? "initialised" : "not initialised");
-  if (mode != slam::FusionMode::kVi) std::cout << ", GNSS " << st.gnss_used << "/" << st.gnss_fixes << " fixes used";
+  if (mode != slam::FusionMode::kVi) std::cout << ", GNSS " << st.gnss_attached << "/" << st.gnss_fixes << " fixes attached";
   std::cout << "\n" << std::flush;
   if (skipped_nan > 0) std::cerr << "furrow-slam: " << skipped_nan << " non-finite poses were not written\n";
   if (ps.stopped) std::cerr << "furrow-slam: interrupted; outputs hold the frames processed so far\n";
