@@ -210,6 +210,11 @@ void GnssFusion::finish(Map& map, solver::Problem<double>&) {
   }
 }
 
+bool GnssFusion::observesDrift(const Map& map) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return ba_map_ == map.id && !items_.empty();
+}
+
 std::optional<GnssFusion::GeoFrame> GnssFusion::geoFrame(int map_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   for (const auto& s : maps_)

@@ -51,6 +51,7 @@ class GnssFusion final : public BaFactorSource {
   void collect(const Map& map, const std::vector<int>& kfs) override;
   void add(solver::Problem<double>& problem, const BaWindow& window) override;
   void finish(Map& map, solver::Problem<double>& problem) override;
+  bool observesDrift(const Map& map) const override;
 
   /// The geo-reference of a map, once aligned.
   struct GeoFrame {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <unordered_map>
 #include "furrow/residuals/bias_random_walk.hpp"
@@ -207,6 +208,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   std::vector<Vec3<double>> points;
   std::vector<ObsCopy> obs;
   int imu_stage = 0;
+  bool soft_anchors = false;
   {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     const Map& m = *ctx_.maps[map_id];
@@ -259,6 +261,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       std::vector<int> ids;
       for (const auto& s : slots) ids.push_back(s.id);
       factors_->collect(m, ids);
+      soft_anchors = !inertial_only && factors_->observesDrift(m);
     }
   }
 
@@ -277,10 +280,23 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     b_bg[s] = P.addVector3(&bg[s]);
     b_ba[s] = P.addVector3(&ba[s]);
     const bool fixed = !slots[s].free;
-    P.setFixed(b_pose[s], fixed || inertial_only);
+    P.setFixed(b_pose[s], (fixed && !soft_anchors) || inertial_only);
     P.setFixed(b_v[s], fixed);
     P.setFixed(b_bg[s], fixed);
     P.setFixed(b_ba[s], fixed);
+  }
+  if (soft_anchors) {
+    // With the anchors fixed, the window could only follow the visual-inertial drift of the
+    // past and the GNSS factors would have no leverage on it (measured: tight within 1 % of vi).
+    // A prior keeps each anchor near its estimate, so the reference moves the map slowly.
+    Mat6<double> L = Mat6<double>::Zero();
+    double sr = tu.anchor_sigma_rad, sm = tu.anchor_sigma_m;
+    if (const char* e = std::getenv("FURROW_XR")) sr = std::atof(e);
+    if (const char* e = std::getenv("FURROW_XM")) sm = std::atof(e);
+    L.topLeftCorner<3, 3>() = Mat3<double>::Identity() / sr;
+    L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / sm;
+    for (std::size_t s = 0; s < ns; ++s)
+      if (!slots[s].free) P.addResidual(residuals::PosePrior<double>(slots[s].st.T_W_B), {b_pose[s]}, L);
   }
   const SO3<double> R0 = slots[0].st.T_W_B.so3();
   if (slots[0].id == 0 && !inertial_only) {
@@ -380,8 +396,11 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     Map& m = *ctx_.maps[map_id];
     if (solver::isUsable(sum.status)) {
       for (std::size_t s = 0; s < ns; ++s) {
-        if (!slots[s].free) continue;
         NavStated& st = m.kfs[slots[s].id].state;
+        if (!slots[s].free) {
+          if (soft_anchors) st.T_W_B = pose[s];
+          continue;
+        }
         st.T_W_B = pose[s];
         st.v_W = vel[s];
         st.b_g = bg[s];

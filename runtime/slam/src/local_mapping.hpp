@@ -32,6 +32,10 @@ class BaFactorSource {
   virtual void add(solver::Problem<double>& problem, const BaWindow& window) = 0;
   /// After the solve: outlier marks, statistics (under the context lock).
   virtual void finish(Map& map, solver::Problem<double>& problem) = 0;
+  /// True when the source's factors observe the map's absolute position (GNSS once aligned):
+  /// the keyframes anchoring the window are then held by a prior instead of fixed (under the
+  /// context lock, after `collect`).
+  virtual bool observesDrift(const Map& map) const = 0;
 };
 
 class LocalMapper {

@@ -40,6 +40,9 @@ struct Tuning {
   double still_flow_px = 0.35, still_gyro_radps = 0.02, still_accel_mps2 = 0.08;
   double zero_velocity_sigma_mps = 0.01;
   double ref_velocity_sigma_mps = 0.05;  // prior on the reference frame's velocity in tracking
+  // Anchor keyframes of a local BA (the one before the window, covisible older ones) when an
+  // absolute reference observes the drift: a prior at their estimate instead of fixed [m, rad].
+  double anchor_sigma_m = 0.03, anchor_sigma_rad = 0.002;
   // Keyframes kept with their features behind the newest (older ones are slimmed).
   int keep_features_keyframes = 40;
 };
