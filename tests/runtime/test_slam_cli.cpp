@@ -3,21 +3,26 @@
 #include <catch2/catch.hpp>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <deque>
 #include <filesystem>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <thread>
 
 #include "furrow/common/error.hpp"
+#include "furrow/gnss/enu.hpp"
 #include "furrow/sim/generator.hpp"
 #include "furrow/sim/scenario.hpp"
 #include "furrow/slam/player.hpp"
+#include "slam_sequence.hpp"
 
 namespace fs = std::filesystem;
 using namespace furrow;
@@ -446,4 +451,169 @@ TEST_CASE("furrow-slam on real EuRoC: rectified on the fly, no NaN, stand-still 
   CHECK_THAT(readAll(o / "run.jsonl"), Catch::Contains("\"rectified_input\":false") &&
                                            Catch::Contains("4 image(s) without a partner"));
   CHECK(fs::exists(o / "ate.json"));
+}
+
+// ---- geo-referenced outputs ---------------------------------------------------------------------
+
+namespace {
+
+/// "s.nnnnnnnnn" → nanoseconds.
+TimeNs stampNs(const std::string& s) {
+  const auto dot = s.find('.');
+  REQUIRE(dot != std::string::npos);
+  return std::stoll(s.substr(0, dot)) * 1'000'000'000LL + std::stoll(s.substr(dot + 1));
+}
+
+/// The one {"event":"summary",...} line of a run log.
+std::string summaryLine(const fs::path& log) {
+  std::ifstream in(log);
+  std::string line, found;
+  while (std::getline(in, line))
+    if (line.rfind("{\"event\":\"summary\"", 0) == 0) found = line;
+  REQUIRE_FALSE(found.empty());
+  return found;
+}
+
+double jsonNumber(const std::string& json, const std::string& key) {
+  const std::string k = "\"" + key + "\":";
+  const auto p = json.find(k);
+  REQUIRE(p != std::string::npos);
+  return std::strtod(json.c_str() + p + k.size(), nullptr);
+}
+
+struct LlaRow {
+  TimeNs t_ns;
+  gnss::Geodetic g;
+};
+
+/// Parses trajectory_lla.csv strictly: the header, then "t_ns,lat,lon,h" with ≥ 9 decimals of a degree.
+std::vector<LlaRow> readLla(const fs::path& p) {
+  std::ifstream in(p);
+  REQUIRE(in);
+  std::string line;
+  REQUIRE(std::getline(in, line));
+  CHECK(line == "t_ns,lat_deg,lon_deg,h_m");
+  std::vector<LlaRow> rows;
+  while (std::getline(in, line)) {
+    INFO(p.string() << ": " << line);
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    REQUIRE(f.size() == 4);
+    for (int i : {1, 2}) REQUIRE(f[i].size() - f[i].find('.') - 1 >= 9);
+    std::size_t used = 0;
+    LlaRow r{std::stoll(f[0], &used), {std::stod(f[1]), std::stod(f[2]), std::stod(f[3])}};
+    REQUIRE(used == f[0].size());
+    REQUIRE(std::isfinite(r.g.lat_deg));
+    REQUIRE(std::isfinite(r.g.lon_deg));
+    REQUIRE(std::isfinite(r.g.h_m));
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+/// The 20 s smoke sequence's rig with the relaxed alignment of the SLAM tests (the field is a few
+/// metres wide), as a config file for furrow-slam.
+fs::path relaxedRig() {
+  const fs::path p = fs::temp_directory_path() / ("furrow_slam_cli_geo_rig_" + std::to_string(::getpid()) + ".yaml");
+  std::ifstream in(slamtest::sequence() / "furrow.yaml");
+  std::ofstream o(p);
+  o << in.rdbuf() << "\nGNSS.align_min_spread_m: 1.5\nGNSS.align_max_yaw_std_deg: 5.0\n";
+  REQUIRE(o);
+  return p;
+}
+
+}  // namespace
+
+TEST_CASE("furrow-slam tight: the geo-referenced trajectory (ENU and WGS84) matches the truth", "[slam_cli][gnss]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path o = fs::temp_directory_path() / ("furrow_slam_cli_geo_" + std::to_string(::getpid()));
+  fs::remove_all(o);
+  const fs::path rig_path = relaxedRig();
+  const Result r = runSlam({"--euroc", seq.string(), "--out", o.string(), "--config", rig_path.string(), "--mode",
+                            "tight", "--no-eval"});
+  fs::remove(rig_path);
+  INFO("stdout: " << r.out << "\nstderr: " << r.err);
+  REQUIRE(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains("geo-referenced: ") && Catch::Contains("trajectory_lla.csv"));
+
+  const std::string summary = summaryLine(o / "run.jsonl");
+  INFO(summary);
+  CHECK_THAT(summary, Catch::Contains("\"geo_written\":true"));
+  CHECK(jsonNumber(summary, "resets") == 0);
+  CHECK(jsonNumber(summary, "geo_left_out") == 0);  // one map: every pose is geo-referenced
+  CHECK(std::isfinite(jsonNumber(summary, "geo_origin_lat_deg")));
+
+  const auto traj = readTum(o / "trajectory.tum");
+  const auto enu = readTum(o / "trajectory_enu.tum");
+  const auto lla = readLla(o / "trajectory_lla.csv");
+  CHECK(traj.size() >= 290);
+  REQUIRE(enu.size() == traj.size());
+  REQUIRE(lla.size() == traj.size());
+  CHECK(jsonNumber(summary, "geo_poses") == static_cast<double>(traj.size()));
+  // the ENU origin, in full precision in the header line
+  const std::string text = readAll(o / "trajectory_enu.tum");
+  REQUIRE_THAT(text, Catch::StartsWith("# t[s] x y z qx qy qz qw  (body pose T_E_B in ENU, map 0; origin lat_deg "));
+  gnss::Geodetic origin;
+  REQUIRE(std::sscanf(text.c_str() + text.find("origin lat_deg"), "origin lat_deg %lf lon_deg %lf h_m %lf",
+                      &origin.lat_deg, &origin.lon_deg, &origin.h_m) == 3);
+  CHECK(origin.lat_deg == Approx(jsonNumber(summary, "geo_origin_lat_deg")).margin(1e-6));
+
+  // the truth: body poses in the generator's ENU frame at its own geodetic origin
+  const slam::RigConfig rig = slam::loadRigConfig(seq / "furrow.yaml");
+  REQUIRE(rig.gnss_origin_lla.has_value());
+  const gnss::LocalEnu truth_enu(gnss::Geodetic{(*rig.gnss_origin_lla)[0], (*rig.gnss_origin_lla)[1], (*rig.gnss_origin_lla)[2]});
+  const gnss::LocalEnu slam_enu(origin);
+  std::map<TimeNs, Vec3<double>> truth;
+  for (const auto& row : readTum(seq / "groundtruth.tum")) truth[stampNs(row.stamp)] = Vec3<double>(row.v[0], row.v[1], row.v[2]);
+
+  double sq_h = 0, max_h = 0, max_v = 0, max_lla_enu = 0;
+  for (std::size_t i = 0; i < enu.size(); ++i) {
+    INFO("pose " << i << " at " << enu[i].stamp);
+    REQUIRE(enu[i].stamp == traj[i].stamp);
+    REQUIRE(lla[i].t_ns == stampNs(enu[i].stamp));
+    const Vec3<double> p_enu(enu[i].v[0], enu[i].v[1], enu[i].v[2]);
+    // the two files are the same positions (ENU through the written origin = WGS84)
+    max_lla_enu = std::max(max_lla_enu, (slam_enu.toEnu(lla[i].g) - p_enu).norm());
+    const auto t = truth.find(lla[i].t_ns);
+    REQUIRE(t != truth.end());
+    const Vec3<double> e = truth_enu.toEnu(lla[i].g) - t->second;
+    sq_h += e.head<2>().squaredNorm();
+    max_h = std::max(max_h, e.head<2>().norm());
+    max_v = std::max(max_v, std::abs(e.z()));
+  }
+  const double rms_h = std::sqrt(sq_h / static_cast<double>(enu.size()));
+  INFO("against the truth: horizontal RMS " << rms_h << " m, max " << max_h << " m; vertical max " << max_v
+                                            << " m; ENU vs WGS84 files " << max_lla_enu << " m");
+  CHECK(max_lla_enu < 1e-3);
+  CHECK(rms_h < 0.5);
+  CHECK(max_h < 1.0);
+  CHECK(max_v < 1.0);
+  fs::remove_all(o);
+}
+
+TEST_CASE("furrow-slam: no geo-referenced outputs in vi mode or when GNSS never aligns", "[slam_cli][gnss]") {
+  const fs::path o = fs::temp_directory_path() / ("furrow_slam_cli_nogeo_" + std::to_string(::getpid()));
+  fs::remove_all(o);
+  fs::create_directories(o);
+  std::ofstream(o / "trajectory_enu.tum") << "# an old run's file\n";  // must not pass for this run's
+  const Result vi = runSlam({"--euroc", smokeSequence().string(), "--out", o.string(), "--mode", "vi", "--no-eval"});
+  INFO("stdout: " << vi.out << "\nstderr: " << vi.err);
+  REQUIRE(vi.code == 0);
+  CHECK_FALSE(fs::exists(o / "trajectory_enu.tum"));
+  CHECK_FALSE(fs::exists(o / "trajectory_lla.csv"));
+  CHECK_THAT(summaryLine(o / "run.jsonl"),
+             Catch::Contains("\"geo_written\":false") && Catch::Contains("\"geo_why\":\"vi mode: GNSS ignored\""));
+  CHECK_THAT(vi.out, Catch::Contains("geo-referenced outputs not written: vi mode"));
+
+  // the 6 s sequence is too short for the alignment (20 fixes attached, yaw observable)
+  const Result t = runSlam({"--euroc", smokeSequence().string(), "--out", o.string(), "--mode", "tight", "--no-eval"});
+  INFO("stdout: " << t.out << "\nstderr: " << t.err);
+  REQUIRE(t.code == 0);
+  CHECK_FALSE(fs::exists(o / "trajectory_enu.tum"));
+  CHECK_FALSE(fs::exists(o / "trajectory_lla.csv"));
+  CHECK_THAT(summaryLine(o / "run.jsonl"),
+             Catch::Contains("\"geo_written\":false") && Catch::Contains("\"geo_why\":\"GNSS never aligned\""));
+  CHECK(readTum(o / "trajectory.tum").size() >= 45);
+  fs::remove_all(o);
 }

@@ -5,87 +5,12 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
-#include <filesystem>
-#include "furrow/eval/metrics.hpp"
-#include "furrow/eval/trajectory.hpp"
-#include "furrow/sim/generator.hpp"
-#include "furrow/sim/scenario.hpp"
-#include "furrow/slam/asl_source.hpp"
-#include "furrow/slam/system.hpp"
+#include <limits>
 
-namespace fs = std::filesystem;
+#include "slam_sequence.hpp"
+
 using namespace furrow;
-
-namespace {
-
-// One generated 20 s smoke sequence shared by the test cases (generated once per process).
-const fs::path& sequence() {
-  static const fs::path dir = [] {
-    const fs::path d = fs::temp_directory_path() / "furrow_slam_system_test";
-    if (!fs::exists(d / "furrow.yaml")) {
-      fs::remove_all(d);
-      sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR) + "/configs/sim/smoke.yaml");
-      sim::generateSequence(sc, d.string());
-    }
-    return d;
-  }();
-  return dir;
-}
-
-struct Run {
-  std::vector<slam::FramePose> traj;
-  slam::System::Stats stats;
-  std::optional<slam::System::GeoReference> geo;
-};
-
-Run run(slam::FusionMode mode, const std::function<void(slam::System&, const slam::SensorEvent&)>& feed = {}) {
-  slam::RigConfig rig = slam::loadRigConfig(sequence() / "furrow.yaml");
-  // The smoke field is a few metres wide: let the GNSS alignment accept its weaker yaw.
-  rig.gnss_align_min_spread_m = 1.5;
-  rig.gnss_align_max_yaw_std_deg = 5.0;
-  slam::SystemOptions o;
-  o.mode = mode;
-  slam::System sys(rig, o);
-  slam::AslSource src(sequence());
-  while (auto e = src.next()) {
-    if (feed) feed(sys, *e);
-    else sys.add(*e);
-  }
-  sys.finish();
-  return {sys.trajectory(), sys.stats(), sys.geoReference()};
-}
-
-eval::Trajectory toEval(const std::vector<slam::FramePose>& traj) {
-  eval::Trajectory t;
-  for (const auto& p : traj) {
-    t.t_s.push_back(static_cast<double>(p.t_ns) * 1e-9);
-    t.poses.push_back(p.state.T_W_B.matrix());
-  }
-  return t;
-}
-
-double ate(const std::vector<slam::FramePose>& traj) {
-  const eval::Trajectory ref = eval::readTrajectory((sequence() / "groundtruth.tum").string(), eval::Format::kTum);
-  eval::ApeOptions opt;
-  return eval::computeApe(ref, toEval(traj), opt).stats.rmse;
-}
-
-bool allFinite(const std::vector<slam::FramePose>& traj) {
-  for (const auto& p : traj)
-    if (!p.state.T_W_B.translation().allFinite() || !p.state.T_W_B.so3().quaternion().coeffs().allFinite() ||
-        !p.state.v_W.allFinite())
-      return false;
-  return true;
-}
-
-double pathLength(const std::vector<slam::FramePose>& traj) {
-  double d = 0;
-  for (std::size_t i = 1; i < traj.size(); ++i)
-    d += (traj[i].state.T_W_B.translation() - traj[i - 1].state.T_W_B.translation()).norm();
-  return d;
-}
-
-}  // namespace
+using namespace furrow::slamtest;
 
 TEST_CASE("stereo-inertial SLAM tracks a generated field sequence to within 1 % of the distance", "[slam]") {
   const Run r = run(slam::FusionMode::kVi);
@@ -106,11 +31,7 @@ TEST_CASE("stereo-inertial SLAM tracks a generated field sequence to within 1 % 
 TEST_CASE("deterministic mode gives identical trajectories for the same input", "[slam]") {
   const Run a = run(slam::FusionMode::kVi), b = run(slam::FusionMode::kVi);
   REQUIRE(a.traj.size() == b.traj.size());
-  bool same = true;
-  for (std::size_t i = 0; i < a.traj.size(); ++i)
-    same = same && a.traj[i].t_ns == b.traj[i].t_ns &&
-           a.traj[i].state.T_W_B.translation() == b.traj[i].state.T_W_B.translation();
-  CHECK(same);
+  CHECK(sameTrajectory(a.traj, b.traj));
 }
 
 TEST_CASE("tight mode anchors A0, aligns and uses the fixes in the local BA", "[slam][gnss]") {
@@ -134,13 +55,13 @@ TEST_CASE("bad input: out-of-order frames, NaN IMU samples, blank frames and an 
   const Run r = run(slam::FusionMode::kVi, [&](slam::System& sys, const slam::SensorEvent& e) {
     if (const auto* im = std::get_if<imu::ImuSampled>(&e)) {
       imu::ImuSampled s = *im;
-      const double t_s = static_cast<double>(s.t_ns - 1'600'000'000'000'000'000LL) * 1e-9;
+      const double t_s = secondsIn(s.t_ns);
       if (t_s > 8.0 && t_s < 8.3) return;  // a 0.3 s IMU gap, as in Rosario sequence 01
       if (++n % 97 == 0) s.gyro.x() = std::numeric_limits<double>::quiet_NaN();
       sys.addImu(s);
     } else if (const auto* st = std::get_if<slam::StereoImages>(&e)) {
       slam::StereoImages im = *st;
-      const double t_s = static_cast<double>(im.t_ns - 1'600'000'000'000'000'000LL) * 1e-9;
+      const double t_s = secondsIn(im.t_ns);
       if (t_s > 12.0 && t_s < 12.5) {  // lens covered
         im.left = cv::Mat(im.left.size(), CV_8UC1, cv::Scalar(0));
         im.right = cv::Mat(im.right.size(), CV_8UC1, cv::Scalar(0));

@@ -153,22 +153,50 @@ PlayerStats Player::run() {
   stats_.data_s = static_cast<double>(t_last - t_first) * 1e-9;
   elapsed_s_ = stats_.wall_s;
   drawProgress(true);
-  if (log_)
-    log_->write(JsonLine("player")
-                    .add("mode", opt_.realtime ? "realtime" : "deterministic")
-                    .add("frames", stats_.frames)
-                    .add("frames_dropped", stats_.frames_dropped)
-                    .add("imu", stats_.imu)
-                    .add("gnss", stats_.gnss)
-                    .add("out_of_order", stats_.out_of_order)
-                    .add("source_problems", stats_.source_problems)
-                    .add("rejected", stats_.rejected)
-                    .add("stopped", stats_.stopped));
-  *opt_.progress_out << summary(stats_, opt_.realtime) << '\n' << std::flush;
+  if (log_) {
+    JsonLine line("player");
+    line.add("mode", opt_.realtime ? "realtime" : "deterministic");
+    log_->write(addSummary(line, stats_));
+  }
+  *opt_.progress_out << summaryText(stats_, opt_.realtime) << '\n' << std::flush;
   return stats_;
 }
 
-std::string Player::summary(const PlayerStats& s, bool realtime) {
+JsonLine& addSummary(JsonLine& line, const PlayerStats& s) {
+  return line.add("frames", s.frames)
+      .add("frames_dropped", s.frames_dropped)
+      .add("imu", s.imu)
+      .add("gnss", s.gnss)
+      .add("out_of_order", s.out_of_order)
+      .add("source_problems", s.source_problems)
+      .add("rejected", s.rejected)
+      .add("stopped", s.stopped);
+}
+
+JsonLine& addSummary(JsonLine& line, const System::Stats& s) {
+  return line.add("frames", s.frames)
+      .add("keyframes", s.keyframes)
+      .add("map_points", s.map_points)
+      .add("resets", s.resets)
+      .add("imu_initialised", s.imu_initialised)
+      .add("gnss_fixes", s.gnss_fixes)
+      .add("gnss_rejected", s.gnss_rejected)
+      .add("gnss_attached", s.gnss_attached)
+      .add("gnss_unattached", s.gnss_unattached)
+      .add("gnss_factor_uses", s.gnss_factor_uses)
+      .add("gnss_gated", s.gnss_gated);
+}
+
+std::string summaryText(const System::Stats& s, FusionMode mode) {
+  std::string t = "map: " + std::to_string(s.keyframes) + " keyframes, " + std::to_string(s.map_points) +
+                  " map points, " + std::to_string(s.resets) + " resets, IMU " +
+                  (s.imu_initialised ? "initialised" : "not initialised");
+  if (mode != FusionMode::kVi)
+    t += ", GNSS " + std::to_string(s.gnss_attached) + "/" + std::to_string(s.gnss_fixes) + " fixes attached";
+  return t;
+}
+
+std::string summaryText(const PlayerStats& s, bool realtime) {
   char b[256];
   const double rate = s.wall_s > 0 ? static_cast<double>(s.frames) / s.wall_s : 0.0;
   const double x_rt = s.wall_s > 0 ? s.data_s / s.wall_s : 0.0;

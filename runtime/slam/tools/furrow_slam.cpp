@@ -20,6 +20,7 @@
 #include "furrow/common/error.hpp"
 #include "furrow/eval/cli.hpp"
 #include "furrow/eval/trajectory.hpp"
+#include "furrow/gnss/enu.hpp"
 #include "furrow/slam/asl_source.hpp"
 #include "furrow/slam/config.hpp"
 #include "furrow/slam/player.hpp"
@@ -42,7 +43,8 @@ usage:
   furrow-slam --help
 
   --euroc DIR        the folder that contains mav0/ (cam0, cam1, imu0)
-  --out OUT          output folder (created): trajectory.tum, keyframes.tum, run.jsonl and, with
+  --out OUT          output folder (created): trajectory.tum, keyframes.tum, run.jsonl; once GNSS
+                     is aligned (tight, loose) trajectory_enu.tum and trajectory_lla.csv; with
                      ground truth, ate.json, trajectory.png, trajectory.svg
   --config C         rig configuration (YAML, ORB-SLAM3-style keys); default DIR/furrow.yaml
   --mode M           vi (stereo-inertial, GNSS ignored; default) | loose | tight
@@ -64,6 +66,16 @@ alignment when the ground truth moves less than 0.2 m, where SE(3) is degenerate
 trajectory.tum: one line per tracked frame, "t x y z qx qy qz qw", t in seconds with 9
 decimals (exact nanoseconds), the body (IMU) pose T_W_B; written and flushed frame by frame.
 In loose mode it is rewritten at the end with the fused trajectory.
+
+Geo-referenced outputs (tight and loose, written at the end when GNSS was aligned; the reason
+they are not is the "geo_why" key of the run.jsonl summary):
+  trajectory_enu.tum  the body pose T_E_B in the ENU frame E of the geo-reference (tight: A0 of
+                      the paper, T_E_B = T_E_W T_W_B; loose: the fused poses, already in E), same
+                      line format and stamps as trajectory.tum; a comment line gives E's origin.
+  trajectory_lla.csv  "t_ns,lat_deg,lon_deg,h_m": the body position in WGS84 (10 decimals of a
+                      degree, h above the ellipsoid to 0.1 mm).
+Only the frames of the newest map that has a geo-reference are written: frames of a map that
+was never aligned (e.g. the map before a reset) are left out of both files.
 
 exit codes: 0 ok, 1 runtime failure, 2 bad command line, missing file or bad configuration.
 )";
@@ -204,6 +216,70 @@ std::size_t writeTumFile(const fs::path& path, const std::vector<slam::FramePose
   return n;
 }
 
+/// What became of the geo-referenced outputs.
+struct GeoOutputs {
+  bool written = false;
+  std::string why;           ///< why not written (empty when written)
+  std::size_t poses = 0;     ///< lines written to each file
+  std::size_t left_out = 0;  ///< frames of other maps (without this geo-reference)
+  std::optional<slam::System::GeoReference> geo;
+};
+
+/// Writes a text file at once; throws furrow::Error when it cannot be written.
+void writeTextFile(const fs::path& path, const std::string& text) {
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) throw Error("cannot write " + path.string());
+  const bool ok = std::fputs(text.c_str(), f) >= 0 && std::fflush(f) == 0 && std::ferror(f) == 0;
+  std::fclose(f);
+  if (!ok) throw Error("write failed: " + path.string());
+}
+
+/// trajectory_enu.tum and trajectory_lla.csv from the final trajectory (see usage()). In tight
+/// mode the poses are in the map's W and are mapped by T_E_W; in loose mode the fused poses of an
+/// aligned map are already in E.
+GeoOutputs writeGeoOutputs(const fs::path& out_dir, slam::FusionMode mode, const slam::System& slam) {
+  GeoOutputs g;
+  if (mode == slam::FusionMode::kVi) {
+    g.why = "vi mode: GNSS ignored";
+    return g;
+  }
+  g.geo = slam.geoReference();
+  if (!g.geo) {
+    g.why = "GNSS never aligned";
+    return g;
+  }
+  const slam::System::GeoReference& ref = *g.geo;
+  if (!ref.T_E_W.matrix().allFinite() || !std::isfinite(ref.lat_deg) || !std::isfinite(ref.lon_deg) ||
+      !std::isfinite(ref.h_m)) {
+    g.why = "geo-reference not finite";
+    return g;
+  }
+  const gnss::LocalEnu enu(gnss::Geodetic{ref.lat_deg, ref.lon_deg, ref.h_m});
+  char b[160];
+  std::snprintf(b, sizeof b,
+                "# t[s] x y z qx qy qz qw  (body pose T_E_B in ENU, map %d; origin lat_deg %.10f lon_deg %.10f h_m %.4f)\n",
+                ref.map_id, ref.lat_deg, ref.lon_deg, ref.h_m);
+  std::string tum = b, lla = "t_ns,lat_deg,lon_deg,h_m\n";
+  for (slam::FramePose p : slam.trajectory()) {
+    if (!hasPose(p)) continue;
+    if (p.map_id != ref.map_id) {
+      ++g.left_out;
+      continue;
+    }
+    if (mode == slam::FusionMode::kTight) p.state.T_W_B = ref.T_E_W * p.state.T_W_B;
+    const gnss::Geodetic x = enu.toGeodetic(p.state.T_W_B.translation());
+    tum += tumLine(p);
+    std::snprintf(b, sizeof b, "%" PRId64 ",%.10f,%.10f,%.4f\n", static_cast<std::int64_t>(p.t_ns), x.lat_deg,
+                  x.lon_deg, x.h_m);
+    lla += b;
+    ++g.poses;
+  }
+  writeTextFile(out_dir / "trajectory_enu.tum", tum);
+  writeTextFile(out_dir / "trajectory_lla.csv", lla);
+  g.written = true;
+  return g;
+}
+
 struct GroundTruth {
   fs::path file;
   std::string format;  ///< furrow-eval --ref-format
@@ -326,6 +402,11 @@ int run(const Options& o) {
 
   // ---- the run ------------------------------------------------------------------------------
   const fs::path traj_path = o.out / "trajectory.tum", kf_path = o.out / "keyframes.tum";
+  // Geo-referenced outputs of an earlier run in the same folder would pass for this run's.
+  for (const char* name : {"trajectory_enu.tum", "trajectory_lla.csv"}) {
+    fs::remove(o.out / name, ec);
+    if (ec) throw UsageError("--out " + o.out.string() + ": cannot remove the old " + name);
+  }
   std::FILE* traj = std::fopen(traj_path.c_str(), "w");
   if (!traj) throw UsageError("cannot write " + traj_path.string());
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> traj_guard(traj, &std::fclose);
@@ -387,24 +468,36 @@ int run(const Options& o) {
     traj_guard.reset();
   }
   const std::size_t n_kf = writeTumFile(kf_path, slam.keyframes());
+  const GeoOutputs geo = writeGeoOutputs(o.out, mode, slam);
   const slam::System::Stats st = slam.stats();
-  log.write(slam::JsonLine("summary")
-                .add("frames", st.frames)
-                .add("poses_written", written)
-                .add("nan_poses", skipped_nan)
-                .add("keyframes", st.keyframes)
-                .add("map_points", st.map_points)
-                .add("resets", st.resets)
-                .add("imu_initialised", st.imu_initialised)
-                .add("gnss_fixes", st.gnss_fixes)
-                .add("gnss_attached", st.gnss_attached)
-                .add("frames_dropped", ps.frames_dropped));
+  slam::JsonLine summary("summary");
+  summary.add("poses_written", written).add("nan_poses", skipped_nan).add("frames_dropped", ps.frames_dropped);
+  slam::addSummary(summary, st).add("geo_written", geo.written);
+  if (geo.written)
+    summary.add("geo_poses", geo.poses)
+        .add("geo_left_out", geo.left_out)
+        .add("geo_map_id", geo.geo->map_id)
+        .add("geo_origin_lat_deg", geo.geo->lat_deg)
+        .add("geo_origin_lon_deg", geo.geo->lon_deg)
+        .add("geo_origin_h_m", geo.geo->h_m);
+  else
+    summary.add("geo_why", geo.why);
+  log.write(summary);
   std::cout << "furrow-slam: " << written << " poses -> " << traj_path.string() << ", " << n_kf << " keyframes -> "
             << kf_path.string() << ", log " << (o.out / "run.jsonl").string() << "\n"
-            << "map: " << st.keyframes << " keyframes, " << st.map_points << " map points, " << st.resets
-            << " resets, IMU " << (st.imu_initialised ? "initialised" : "not initialised");
-  if (mode != slam::FusionMode::kVi) std::cout << ", GNSS " << st.gnss_attached << "/" << st.gnss_fixes << " fixes attached";
-  std::cout << "\n" << std::flush;
+            << slam::summaryText(st, mode) << "\n";
+  if (geo.written) {
+    char b[200];
+    std::snprintf(b, sizeof b, "ENU origin lat %.9f deg, lon %.9f deg, h %.3f m", geo.geo->lat_deg, geo.geo->lon_deg,
+                  geo.geo->h_m);
+    std::cout << "geo-referenced: " << geo.poses << " poses -> " << (o.out / "trajectory_enu.tum").string() << ", "
+              << (o.out / "trajectory_lla.csv").string() << " (" << b << ")";
+    if (geo.left_out > 0) std::cout << "; " << geo.left_out << " frames of maps without this geo-reference left out";
+    std::cout << "\n";
+  } else {
+    std::cout << "geo-referenced outputs not written: " << geo.why << "\n";
+  }
+  std::cout << std::flush;
   if (skipped_nan > 0) std::cerr << "furrow-slam: " << skipped_nan << " non-finite poses were not written\n";
   if (ps.stopped) std::cerr << "furrow-slam: interrupted; outputs hold the frames processed so far\n";
 

@@ -19,7 +19,7 @@
 ///
 /// Progress: a one-line bar on the given stream (frames done/expected, rate [frames/s],
 /// estimated time left), redrawn at most 5 times per second, shown when the stream is a
-/// terminal (stderr on a tty) or when forced; the one-line summary of `summary()` is always
+/// terminal (stderr on a tty) or when forced; the one-line summary of `summaryText()` is always
 /// printed at the end of `run()`.
 
 #include <atomic>
@@ -65,6 +65,30 @@ struct PlayerStats {
   bool stopped = false;              ///< ended by the stop flag
 };
 
+// ---- run summaries ---------------------------------------------------------------------------
+// The one home of the end-of-run summary lines (log keys and printed text) of the player and of
+// the SLAM, shared by `Player::run` and the furrow-slam command.
+
+/// Appends the playback counts to a log line, keys in this order: frames (stereo pairs
+/// delivered), frames_dropped, imu, gnss, out_of_order, source_problems, rejected, stopped. No
+/// wall times, so that deterministic runs give identical logs.
+JsonLine& addSummary(JsonLine& line, const PlayerStats& s);
+
+/// Appends the SLAM counters of `System::stats()` to a log line, keys in this order: frames
+/// (processed), keyframes, map_points, resets, imu_initialised, gnss_fixes, gnss_rejected,
+/// gnss_attached, gnss_unattached, gnss_factor_uses, gnss_gated (meanings in `System::Stats`).
+JsonLine& addSummary(JsonLine& line, const System::Stats& s);
+
+/// The playback in one line of text:
+/// "deterministic: 300 frames in 41.2 s (7.3 frames/s, 0.49x real time), 0 dropped, 4001 IMU,
+/// 100 GNSS, 0 source problems, 0 out of order, 0 rejected" (", stopped" when stopped);
+/// "real-time: ..." in real-time mode. Rates are 0 when no wall time elapsed.
+std::string summaryText(const PlayerStats& s, bool realtime);
+
+/// The map in one line of text: "map: 25 keyframes, 1830 map points, 0 resets, IMU initialised"
+/// and, unless `mode` is kVi, ", GNSS 40/100 fixes attached" (gnss_attached / gnss_fixes).
+std::string summaryText(const System::Stats& s, FusionMode mode);
+
 class Player {
  public:
   /// Receives every delivered event.
@@ -82,9 +106,6 @@ class Player {
   /// Plays the whole stream (until its end or the stop flag) and prints the summary line.
   /// Exceptions of the sink other than `furrow::InvalidInput` propagate.
   PlayerStats run();
-
-  /// The one-line summary: frames, rate, drops, problems.
-  static std::string summary(const PlayerStats& s, bool realtime);
 
  private:
   void problem(const char* kind, TimeNs t_ns, const std::string& message);

@@ -1,0 +1,252 @@
+// Bad GNSS input to the tight fusion (issue 7, "Bad input"), end to end on the generated 20 s
+// smoke sequence: fixes with a zero, negative or NaN covariance; a fix stamped far from any
+// frame; a 300 m jump; GNSS only before the IMU initialisation; no GNSS at all; a receiver that
+// reports RTK fixed (1 cm) while 5 m off for 10 s. Each case asserts its defined behaviour
+// through System::stats() and that the map is not corrupted: every pose finite, no reset, the
+// ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
+// after the alignment) positions within a bound of the fault-free tight run.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <vector>
+
+#include "furrow/gnss/enu.hpp"
+#include "slam_sequence.hpp"
+
+using namespace furrow;
+using namespace furrow::slamtest;
+
+namespace {
+
+/// Largest ATE increase over the vi run that still counts as an intact map [m].
+constexpr double kAteMarginM = 0.05;
+
+/// Alters the GNSS stream: receives each fix of the sequence and the stamp of the first frame
+/// after which the System reported a geo-reference (nullopt before), returns the fixes to feed.
+using FixFilter = std::function<std::vector<gnss::Fix>(const gnss::Fix&, std::optional<TimeNs> aligned_t_ns)>;
+
+struct FaultRun {
+  Run run;
+  std::optional<TimeNs> aligned_t_ns;  ///< first frame with a geo-reference
+  std::optional<TimeNs> imu_init_t_ns; ///< first frame after the IMU initialisation
+  std::int64_t fixes_fed = 0;
+};
+
+/// Fixes are associated with keyframes up to 0.2 s away (instead of 0.1 s): most keyframes then
+/// get a fix and the alignment comes early enough (about 8 s in) to leave 10 s of the 20 s
+/// sequence for the faults after it.
+void earlyAlignment(slam::RigConfig& rig) { rig.gnss_assoc_max_dt_s = 0.2; }
+
+/// Runs the sequence with its fixes through `filter`; events after `until_t_ns` are not fed.
+FaultRun runWith(slam::FusionMode mode, const FixFilter& filter,
+                 TimeNs until_t_ns = std::numeric_limits<TimeNs>::max()) {
+  FaultRun f;
+  f.run = run(mode, [&](slam::System& sys, const slam::SensorEvent& e) {
+    if (slam::eventTime(e) > until_t_ns) return;
+    if (const auto* fix = std::get_if<gnss::Fix>(&e)) {
+      for (const gnss::Fix& x : filter ? filter(*fix, f.aligned_t_ns) : std::vector<gnss::Fix>{*fix}) {
+        sys.addGnss(x);
+        ++f.fixes_fed;
+      }
+      return;
+    }
+    sys.add(e);
+    if (const auto* st = std::get_if<slam::StereoImages>(&e)) {
+      if (!f.aligned_t_ns && sys.geoReference()) f.aligned_t_ns = st->t_ns;
+      if (!f.imu_init_t_ns && sys.stats().imu_initialised) f.imu_init_t_ns = st->t_ns;
+    }
+  }, earlyAlignment);
+  return f;
+}
+
+const FaultRun& viRun() {
+  static const FaultRun r = runWith(slam::FusionMode::kVi, {});
+  return r;
+}
+const FaultRun& cleanTightRun() {
+  static const FaultRun r = runWith(slam::FusionMode::kTight, {});
+  return r;
+}
+
+/// The fix moved by d_enu [m] in its local east-north-up frame.
+gnss::Fix shifted(gnss::Fix f, const Vec3<double>& d_enu) {
+  const gnss::LocalEnu at(gnss::Geodetic{f.lat_deg, f.lon_deg, f.h_ellipsoid_m});
+  const gnss::Geodetic g = at.toGeodetic(d_enu);
+  f.lat_deg = g.lat_deg;
+  f.lon_deg = g.lon_deg;
+  f.h_ellipsoid_m = g.h_m;
+  return f;
+}
+
+/// Largest distance between the positions of two runs at the same stamps [m] (both in the same
+/// W: the runs are identical until the fault).
+double maxDeviation(const std::vector<slam::FramePose>& a, const std::vector<slam::FramePose>& b) {
+  double d = 0;
+  std::size_t j = 0;
+  for (const auto& p : a) {
+    while (j < b.size() && b[j].t_ns < p.t_ns) ++j;
+    if (j < b.size() && b[j].t_ns == p.t_ns)
+      d = std::max(d, (p.state.T_W_B.translation() - b[j].state.T_W_B.translation()).norm());
+  }
+  return d;
+}
+
+/// The map is intact: finite, no reset, every frame tracked, ATE close to the vi run's.
+void checkIntact(const Run& r) {
+  const Run& vi = viRun().run;
+  CHECK(allFinite(r.traj));
+  CHECK(r.traj.size() == vi.traj.size());
+  CHECK(r.stats.resets == 0);
+  CHECK(r.stats.imu_initialised);
+  const double e = ate(r.traj), e_vi = ate(vi.traj);
+  INFO("ATE " << e << " m, vi " << e_vi << " m");
+  CHECK(e <= e_vi + kAteMarginM);
+}
+
+}  // namespace
+
+TEST_CASE("GNSS faults: the references (vi, fault-free tight)", "[slam][gnss][bad-input]") {
+  const FaultRun& vi = viRun();
+  const FaultRun& t = cleanTightRun();
+  REQUIRE(vi.imu_init_t_ns.has_value());
+  REQUIRE(t.aligned_t_ns.has_value());
+  INFO("IMU initialised at " << secondsIn(*vi.imu_init_t_ns) << " s, aligned at " << secondsIn(*t.aligned_t_ns)
+                             << " s; ATE vi " << ate(vi.run.traj) << " m, tight " << ate(t.run.traj) << " m");
+  CHECK(vi.run.stats.gnss_factor_uses == 0);
+  CHECK_FALSE(vi.run.geo.has_value());
+  CHECK(t.run.stats.gnss_rejected == 0);
+  CHECK(t.run.stats.gnss_attached > 20);
+  CHECK(t.run.stats.gnss_factor_uses > 0);
+  // fixes before the IMU initialisation are never attached (before_init is part of unattached)
+  CHECK(t.run.stats.gnss_unattached > 0);
+  CHECK(*t.aligned_t_ns > *vi.imu_init_t_ns);
+  checkIntact(t.run);
+}
+
+TEST_CASE("GNSS faults: zero, negative and NaN covariances are refused at the door", "[slam][gnss][bad-input]") {
+  int n = 0, bad = 0;
+  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs>) {
+    gnss::Fix x = in;
+    switch (n++ % 8) {
+      case 1: x.cov_enu_m2.setZero(); ++bad; break;
+      case 3: x.cov_enu_m2 = -0.25 * Mat3<double>::Identity(); ++bad; break;
+      case 5: x.cov_enu_m2(1, 1) = std::numeric_limits<double>::quiet_NaN(); ++bad; break;
+      case 7: x.cov_enu_m2(0, 0) = -1e-3; ++bad; break;  // one slightly negative variance
+      default: break;
+    }
+    return std::vector<gnss::Fix>{x};
+  });
+  REQUIRE(bad > 40);
+  CHECK(f.run.stats.gnss_fixes == f.fixes_fed);
+  CHECK(f.run.stats.gnss_rejected == bad);
+  CHECK(f.run.stats.gnss_attached > 0);
+  checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: a fix stamped far from any frame is left unattached and changes nothing",
+          "[slam][gnss][bad-input]") {
+  bool first = true;
+  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs>) {
+    std::vector<gnss::Fix> out;
+    if (first) {
+      gnss::Fix early = in;
+      early.t_ns = in.t_ns - 100'000'000'000LL;  // 100 s before the first frame
+      out.push_back(early);
+      first = false;
+    }
+    out.push_back(in);
+    return out;
+  });
+  const Run& clean = cleanTightRun().run;
+  CHECK(f.run.stats.gnss_fixes == clean.stats.gnss_fixes + 1);
+  CHECK(f.run.stats.gnss_rejected == 0);
+  CHECK(f.run.stats.gnss_unattached == clean.stats.gnss_unattached + 1);
+  CHECK(f.run.stats.gnss_attached == clean.stats.gnss_attached);
+  CHECK(sameTrajectory(f.run.traj, clean.traj));
+  checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: a 300 m jump of a few fixes is gated and does not move the map", "[slam][gnss][bad-input]") {
+  int jumped = 0;
+  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+    if (aligned && in.t_ns > *aligned + 1'000'000'000 && jumped < 5) {
+      ++jumped;
+      return std::vector<gnss::Fix>{shifted(in, Vec3<double>(300.0, 0.0, 0.0))};
+    }
+    return std::vector<gnss::Fix>{in};
+  });
+  REQUIRE(jumped == 5);
+  const Run& clean = cleanTightRun().run;
+  CHECK(f.run.stats.gnss_rejected == 0);  // a plausible fix at the door
+  CHECK(f.run.stats.gnss_gated > clean.stats.gnss_gated);
+  const double dev = maxDeviation(f.run.traj, clean.traj);
+  INFO("largest position difference from the fault-free run " << dev << " m");
+  CHECK(dev < 0.05);
+  REQUIRE(f.run.geo.has_value());
+  CHECK((f.run.geo->T_E_W.translation() - clean.geo->T_E_W.translation()).norm() < 1e-9);  // held after alignment
+  checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: fixes only before the IMU initialisation are never attached", "[slam][gnss][bad-input]") {
+  const TimeNs t_init = *viRun().imu_init_t_ns;
+  // Fixes until half a second before the IMU initialisation of the (identical until then) vi
+  // run; the run stops 3 s after it, when every waiting fix has met a keyframe.
+  const TimeNs until = t_init + 3'000'000'000LL;
+  const FaultRun f = runWith(
+      slam::FusionMode::kTight,
+      [&](const gnss::Fix& in, std::optional<TimeNs>) {
+        if (in.t_ns < t_init - 500'000'000) return std::vector<gnss::Fix>{in};
+        return std::vector<gnss::Fix>{};
+      },
+      until);
+  REQUIRE(f.fixes_fed >= 3);
+  CHECK(f.run.stats.gnss_fixes == f.fixes_fed);
+  CHECK(f.run.stats.gnss_rejected == 0);
+  CHECK(f.run.stats.gnss_attached == 0);
+  CHECK(f.run.stats.gnss_unattached == f.fixes_fed);
+  CHECK(f.run.stats.gnss_factor_uses == 0);
+  CHECK_FALSE(f.run.geo.has_value());
+  std::vector<slam::FramePose> vi_prefix;
+  for (const auto& p : viRun().run.traj)
+    if (p.t_ns <= until) vi_prefix.push_back(p);
+  REQUIRE(vi_prefix.size() >= 60);
+  CHECK(sameTrajectory(f.run.traj, vi_prefix));
+}
+
+TEST_CASE("GNSS faults: tight mode without any fix is the stereo-inertial run", "[slam][gnss][bad-input]") {
+  const FaultRun f =
+      runWith(slam::FusionMode::kTight, [](const gnss::Fix&, std::optional<TimeNs>) { return std::vector<gnss::Fix>{}; });
+  CHECK(f.run.stats.gnss_fixes == 0);
+  CHECK(f.run.stats.gnss_attached == 0);
+  CHECK(f.run.stats.gnss_factor_uses == 0);
+  CHECK_FALSE(f.run.geo.has_value());
+  CHECK(sameTrajectory(f.run.traj, viRun().run.traj));
+}
+
+TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map holds", "[slam][gnss][bad-input]") {
+  int wrong = 0;
+  std::optional<TimeNs> start;
+  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+    if (aligned && !start) start = *aligned + 500'000'000;
+    if (start && in.t_ns >= *start && in.t_ns < *start + 10'000'000'000LL) {
+      gnss::Fix x = shifted(in, Vec3<double>(3.0, 4.0, 0.0));
+      x.quality = gnss::FixQuality::kRtkFixed;
+      x.cov_enu_m2 = 1e-4 * Mat3<double>::Identity();
+      ++wrong;
+      return std::vector<gnss::Fix>{x};
+    }
+    return std::vector<gnss::Fix>{in};
+  });
+  INFO(wrong << " wrong fixes");
+  REQUIRE(wrong >= 20);
+  const Run& clean = cleanTightRun().run;
+  CHECK(f.run.stats.gnss_rejected == 0);
+  CHECK(f.run.stats.gnss_gated > clean.stats.gnss_gated);
+  const double dev = maxDeviation(f.run.traj, clean.traj);
+  INFO("largest position difference from the fault-free run " << dev << " m");
+  CHECK(dev < 0.5);
+  checkIntact(f.run);
+}
