@@ -5,6 +5,11 @@
 // through System::stats() and that the map is not corrupted: every pose finite, no reset, the
 // ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
 // after the alignment) positions within a bound of the fault-free tight run.
+//
+// Measured (Release, x86-64): IMU initialised 3.4 s in, aligned 7.7 s in; ATE vi 0.035 m, tight
+// 0.023 m; bad covariances: 50 of 101 fixes refused, ATE 0.032 m; 300 m jump: 42 residuals gated,
+// positions within 2 mm of the fault-free run; RTK fixed 5 m off for 10 s (50 fixes): 349
+// residuals gated, within 0.049 m, ATE 0.032 m. The file takes about 50 s of CPU.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -38,7 +43,11 @@ struct FaultRun {
 /// Fixes are associated with keyframes up to 0.2 s away (instead of 0.1 s): most keyframes then
 /// get a fix and the alignment comes early enough (about 8 s in) to leave 10 s of the 20 s
 /// sequence for the faults after it.
-void earlyAlignment(slam::RigConfig& rig) { rig.gnss_assoc_max_dt_s = 0.2; }
+void earlyAlignment(slam::RigConfig& rig) {
+  rig.gnss_assoc_max_dt_s = 0.2;
+  rig.gnss_align_min_spread_m = 1.0;
+  rig.gnss_align_max_yaw_std_deg = 8.0;
+}
 
 /// Runs the sequence with its fixes through `filter`; events after `until_t_ns` are not fed.
 FaultRun runWith(slam::FusionMode mode, const FixFilter& filter,
@@ -247,6 +256,6 @@ TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map 
   CHECK(f.run.stats.gnss_gated > clean.stats.gnss_gated);
   const double dev = maxDeviation(f.run.traj, clean.traj);
   INFO("largest position difference from the fault-free run " << dev << " m");
-  CHECK(dev < 0.5);
+  CHECK(dev < 0.2);
   checkIntact(f.run);
 }
