@@ -10,9 +10,7 @@
 
 using namespace furrow;
 using furrow::camera::StereoPinhole;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
 

@@ -7,37 +7,16 @@
 #include <limits>
 
 #include "furrow/residuals/gnss_position.hpp"
-#include "numdiff.hpp"
+#include "lie_samples.hpp"
 
 using namespace furrow;
 using furrow::residuals::GnssPosition;
 using furrow::residuals::GnssPositionAlignment;
 using furrow::residuals::GnssPositionAlignmentBias;
 using furrow::residuals::GnssPositionBias;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
-
-template <typename T>
-std::vector<SE3<T>> testPoses() {
-  std::vector<SE3<T>> out;
-  const auto mk = [](const Vec3<T>& phi, const Vec3<T>& t) { return SE3<T>(SO3<T>::exp(phi), t); };
-  out.push_back(SE3<T>::identity());
-  out.push_back(mk(Vec3<T>(T(1e-9), T(-2e-9), T(5e-10)), Vec3<T>(T(0.1), T(0), T(0))));
-  out.push_back(mk(Vec3<T>(T(1e-4), T(2e-4), T(-3e-4)), Vec3<T>(T(3), T(-2), T(0.5))));
-  const T near_pi = T(M_PI) - T(std::is_same_v<T, float> ? 1e-3 : 1e-6);
-  out.push_back(mk(Vec3<T>(T(0.6), T(0), T(0.8)) * near_pi, Vec3<T>(T(-10), T(4), T(1))));
-  out.push_back(mk(Vec3<T>(T(0), T(0), T(1)) * T(M_PI), Vec3<T>(T(20), T(30), T(0.5))));
-  for (int i = 0; i < 12; ++i) {
-    Vec3<T> phi = randomVec<T, 3>(1.5);
-    if (phi.norm() > T(3.1)) phi *= T(3.1) / phi.norm();
-    out.push_back(mk(phi, randomVec<T, 3>(30.0)));
-  }
-  return out;
-}
 
 template <typename T>
 std::vector<SO3<T>> testAlignments() {
@@ -77,7 +56,7 @@ TEMPLATE_TEST_CASE("GNSS residual: paper formula and Jacobians", "[gnss][jacobia
       const GnssPositionAlignment<T> fb(z, lever, T_W_B0);
       const GnssPositionBias<T> fc(z, lever, T_W_B0, R_A0_W);
       const GnssPositionAlignmentBias<T> fbc(z, lever, T_W_B0);
-      for (const SE3<T>& X : testPoses<T>()) {
+      for (const SE3<T>& X : testPoses<T>(12, 30.0)) {
         INFO("lever " << lever.transpose() << " pose t " << X.translation().transpose());
         Mat<T, 3, 6> Jp_a, Jp_b, Jp_c, Jp_bc;
         Mat3<T> Ja_b, Jb_c, Ja_bc, Jb_bc;
@@ -186,7 +165,7 @@ TEMPLATE_TEST_CASE("GNSS cost functors equal the typed API", "[gnss][functor]", 
   for (int k = 0; k < 4; ++k) rot_buf[k] = R_in.data()[k];
   const SO3<T> R_A0_W = SO3<T>::fromData(rot_buf);
   const T* bias_buf = b.data();
-  for (const SE3<T>& pose : testPoses<T>()) {
+  for (const SE3<T>& pose : testPoses<T>(12, 30.0)) {
     T pose_buf[7];
     pose.toData(pose_buf);
     const SE3<T> X = SE3<T>::fromData(pose_buf);

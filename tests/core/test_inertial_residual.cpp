@@ -17,10 +17,7 @@ using furrow::imu::ImuPreintegration;
 using furrow::imu::ImuSample;
 using furrow::residuals::BiasRandomWalkResidual;
 using furrow::residuals::InertialResidual;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
 

@@ -3,13 +3,10 @@
 #include <catch2/catch.hpp>
 
 #include "furrow/state/nav_state.hpp"
-#include "numdiff.hpp"
+#include "lie_samples.hpp"
 
 using namespace furrow;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
 
@@ -24,11 +21,7 @@ std::vector<Vec3<T>> testAngles() {
   const T near_pi = T(M_PI) - T(std::is_same_v<T, float> ? 1e-2 : 1e-5);
   out.push_back(Vec3<T>(T(0.6), T(0.0), T(0.8)) * near_pi);
   out.push_back(Vec3<T>(T(0.0), T(0.0), T(1.0)) * T(M_PI - 1e-3));
-  for (int i = 0; i < 20; ++i) {
-    Vec3<T> v = randomVec<T, 3>(1.0);
-    if (v.norm() > T(3.0)) v *= T(3.0) / v.norm();
-    out.push_back(v);
-  }
+  for (int i = 0; i < 20; ++i) out.push_back(randomRotationVector<T>(1.0, 3.0));
   return out;
 }
 

@@ -16,10 +16,7 @@ using namespace furrow;
 using furrow::imu::ImuNoise;
 using furrow::imu::ImuPreintegration;
 using furrow::imu::ImuSample;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
 

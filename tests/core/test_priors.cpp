@@ -6,35 +6,15 @@
 #include <limits>
 
 #include "furrow/residuals/priors.hpp"
-#include "numdiff.hpp"
+#include "lie_samples.hpp"
 
 using namespace furrow;
 using furrow::residuals::PosePrior;
 using furrow::residuals::RotationPrior;
 using furrow::residuals::Vec3Prior;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
-
-template <typename T>
-std::vector<SO3<T>> testRotations() {
-  std::vector<SO3<T>> out;
-  out.push_back(SO3<T>::identity());
-  out.push_back(SO3<T>::exp(Vec3<T>(T(1e-9), T(-2e-9), T(5e-10))));
-  out.push_back(SO3<T>::exp(Vec3<T>(T(1e-4), T(2e-4), T(-3e-4))));
-  const T near_pi = T(M_PI) - T(std::is_same_v<T, float> ? 1e-3 : 1e-6);
-  out.push_back(SO3<T>::exp(Vec3<T>(T(0.6), T(0), T(0.8)) * near_pi));
-  out.push_back(SO3<T>::exp(Vec3<T>(T(0), T(0), T(1)) * T(M_PI)));
-  for (int i = 0; i < 10; ++i) {
-    Vec3<T> phi = randomVec<T, 3>(1.5);
-    if (phi.norm() > T(3.1)) phi *= T(3.1) / phi.norm();
-    out.push_back(SO3<T>::exp(phi));
-  }
-  return out;
-}
 
 // Errors between estimate and prior: zero, tiny, small, generic, large (up to π - 0.05, where
 // the Log chart is still smooth).
@@ -61,7 +41,7 @@ std::vector<Vec6<T>> testErrors() {
 TEMPLATE_TEST_CASE("Pose prior: value and exact Jacobian", "[priors][jacobian]", float, double) {
   using T = TestType;
   const double tol = std::is_same_v<T, float> ? 5e-5 : 1e-12;
-  for (const SO3<T>& Rp : testRotations<T>()) {
+  for (const SO3<T>& Rp : testRotations<T>(10)) {
     const SE3<T> Tp(Rp, Vec3<T>(T(5), T(-20), T(1.5)));
     const PosePrior<T> f(Tp);
     for (const Vec6<T>& e : testErrors<T>()) {
@@ -91,7 +71,7 @@ TEMPLATE_TEST_CASE("Pose prior: value and exact Jacobian", "[priors][jacobian]",
 TEMPLATE_TEST_CASE("Rotation and Vec3 priors: value and Jacobians", "[priors][jacobian]", float, double) {
   using T = TestType;
   const double tol = std::is_same_v<T, float> ? 5e-5 : 1e-12;
-  for (const SO3<T>& Rp : testRotations<T>()) {
+  for (const SO3<T>& Rp : testRotations<T>(10)) {
     const RotationPrior<T> f(Rp);
     for (const Vec6<T>& e6 : testErrors<T>()) {
       const Vec3<T> e = e6.template head<3>();

@@ -9,23 +9,13 @@
 
 #include "furrow/residuals/relative_pose.hpp"
 #include "furrow/solver/levenberg_marquardt.hpp"
-#include "numdiff.hpp"
+#include "lie_samples.hpp"
 
 using namespace furrow;
 using furrow::residuals::RelativePose;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
-
-template <typename T>
-SE3<T> randomPose(double rot_scale, double t_scale) {
-  Vec3<T> phi = randomVec<T, 3>(rot_scale);
-  if (phi.norm() > T(3.0)) phi *= T(3.0) / phi.norm();
-  return SE3<T>(SO3<T>::exp(phi), randomVec<T, 3>(t_scale));
-}
 
 // (T_i, T_j, measurement) triples: identity everywhere, generic, small errors, a rotation error
 // near π, a relative rotation near π with a small error, large translations.
@@ -162,7 +152,7 @@ TEST_CASE("Relative pose: a pose graph solve recovers the chain from perturbed p
     truth.emplace_back(SO3<double>::exp(Vec3<double>(0, 0, k * M_PI / 2)),
                        Vec3<double>(k == 1 || k == 2 ? 10 : 0, k >= 2 ? 10 : 0, 0.1 * k));
   std::vector<SE3d> est = truth;
-  for (int k = 1; k < 4; ++k) est[k] = est[k].plus(furrow::test::randomVec<double, 6>(0.2));
+  for (int k = 1; k < 4; ++k) est[k] = est[k].plus(randomVec<double, 6>(0.2));
   solver::Problem<double> p;
   std::vector<solver::BlockId> ids;
   for (auto& e : est) ids.push_back(p.addPose(&e));

@@ -8,37 +8,15 @@
 #include <limits>
 
 #include "furrow/residuals/reprojection.hpp"
-#include "numdiff.hpp"
+#include "lie_samples.hpp"
 
 using namespace furrow;
 using furrow::camera::StereoPinhole;
 using furrow::residuals::MonoReprojection;
 using furrow::residuals::StereoReprojection;
-using furrow::test::jacTol;
-using furrow::test::numericJacobian;
-using furrow::test::randomVec;
-using furrow::test::relErr;
+using namespace furrow::test;
 
 namespace {
-
-// Body poses of the kinds the standards name: identity, tiny and small angles, near π, random.
-template <typename T>
-std::vector<SE3<T>> testPoses() {
-  std::vector<SE3<T>> out;
-  const auto mk = [](const Vec3<T>& phi, const Vec3<T>& t) { return SE3<T>(SO3<T>::exp(phi), t); };
-  out.push_back(SE3<T>::identity());
-  out.push_back(mk(Vec3<T>(T(1e-9), T(-2e-9), T(5e-10)), Vec3<T>(T(0.1), T(0), T(0))));
-  out.push_back(mk(Vec3<T>(T(1e-4), T(2e-4), T(-3e-4)), Vec3<T>(T(3), T(-2), T(0.5))));
-  const T near_pi = T(M_PI) - T(std::is_same_v<T, float> ? 1e-3 : 1e-6);
-  out.push_back(mk(Vec3<T>(T(0.6), T(0), T(0.8)) * near_pi, Vec3<T>(T(-10), T(4), T(1))));
-  out.push_back(mk(Vec3<T>(T(0), T(0), T(1)) * T(M_PI), Vec3<T>(T(20), T(30), T(0.5))));
-  for (int i = 0; i < 12; ++i) {
-    Vec3<T> phi = randomVec<T, 3>(1.5);
-    if (phi.norm() > T(3.1)) phi *= T(3.1) / phi.norm();
-    out.push_back(mk(phi, randomVec<T, 3>(10.0)));
-  }
-  return out;
-}
 
 // Camera → body extrinsics: identity and a forward-looking camera (z_C = x_B) with an offset.
 template <typename T>
@@ -75,7 +53,7 @@ TEMPLATE_TEST_CASE("Stereo and mono reprojection: value and Jacobians", "[reproj
   const double vtol = std::is_same_v<T, float> ? 1e-3 : 1e-8;
   int k = 0;
   for (const SE3<T>& T_B_C : testExtrinsics<T>()) {
-    for (const SE3<T>& T_W_B : testPoses<T>()) {
+    for (const SE3<T>& T_W_B : testPoses<T>(12, 10.0)) {
       for (const Vec3<T>& p_C : testCameraPoints<T>(cam.min_depth_m())) {
         ++k;
         const Vec3<T> p_W = T_W_B * (T_B_C * p_C);
@@ -125,7 +103,7 @@ TEMPLATE_TEST_CASE("Reprojection Jacobian structure", "[reprojection][jacobian]"
   const auto cam = StereoPinhole<T>::rosario();
   const double tol = std::is_same_v<T, float> ? 1e-4 : 1e-11;
   for (const SE3<T>& T_B_C : testExtrinsics<T>()) {
-    for (const SE3<T>& T_W_B : testPoses<T>()) {
+    for (const SE3<T>& T_W_B : testPoses<T>(12, 10.0)) {
       const Vec3<T> p_W = T_W_B * (T_B_C * Vec3<T>(T(0.5), T(0.2), T(6)));
       const StereoReprojection<T> f(cam, T_B_C, Vec3<T>(T(300), T(200), T(290)));
       typename StereoReprojection<T>::PoseJacobian Jp;
@@ -147,7 +125,7 @@ TEMPLATE_TEST_CASE("Reprojection cost functor equals the typed API", "[reproject
   using T = TestType;
   const auto cam = StereoPinhole<T>::rosario();
   const SE3<T> T_B_C = testExtrinsics<T>()[2];
-  for (const SE3<T>& pose : testPoses<T>()) {
+  for (const SE3<T>& pose : testPoses<T>(12, 10.0)) {
     T pose_buf[7];
     pose.toData(pose_buf);
     const SE3<T> T_W_B = SE3<T>::fromData(pose_buf);  // what evaluate sees
