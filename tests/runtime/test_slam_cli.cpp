@@ -241,9 +241,12 @@ std::string quote(const std::string& s) {
 Result runSlam(const std::vector<std::string>& args) {
   const fs::path exe = slamExe();
   REQUIRE(fs::exists(exe));  // build the furrow-slam target first
-  const fs::path tmp = fs::temp_directory_path() / "furrow_slam_cli_run";
+  const fs::path tmp = fs::temp_directory_path() / ("furrow_slam_cli_run_" + std::to_string(::getpid()));
   std::string cmd = quote(exe.string());
-  for (const auto& a : args) cmd += " " + quote(a);
+  for (const auto& a : args) {
+    cmd += ' ';
+    cmd += quote(a);
+  }
   cmd += " > " + quote(tmp.string() + ".out") + " 2> " + quote(tmp.string() + ".err");
   const int status = std::system(cmd.c_str());
   Result r;
@@ -270,6 +273,8 @@ TEST_CASE("furrow-slam: help and argument errors", "[slam_cli]") {
   const Result help = runSlam({"--help"});
   CHECK(help.code == 0);
   CHECK_THAT(help.out, Catch::Contains("--euroc DIR") && Catch::Contains("--realtime") && Catch::Contains("exit codes"));
+  CHECK_THAT(help.out, Catch::Contains("trajectory_enu.tum") && Catch::Contains("trajectory_lla.csv") &&
+                           Catch::Contains("the map before a reset) are left out"));
 
   const std::string out = (fs::temp_directory_path() / "furrow_slam_cli_out").string();
   const std::string ok_rig = kEurocRig.string(), dir = kEuroc.string();
