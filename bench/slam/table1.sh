@@ -1,7 +1,11 @@
 #!/usr/bin/env bash
 # The paper's Table 1 on furrow's generated sequences: each sequence x mode (vi, loose, tight)
 # x N runs of furrow-slam, ATE (SE(3) alignment) by furrow-eval, and the Markdown table in the
-# paper's format (mean (std), best in bold, change against vi). Also the raw error of the GNSS
+# paper's format (mean (std), best in bold, change against vi), twice: online (trajectory.tum,
+# every frame as the robot had it: vi and tight as tracked, loose through the pose graph's
+# then-latest T_E_W as VINS-Fusion publishes it) and offline (vi, tight: keyframes.tum as the
+# map holds them at the end; loose: trajectory_smoothed.tum, the pose graph's final smoothing
+# of every frame, which also uses later fixes). Also the raw error of the GNSS
 # fixes themselves (gnss.csv vs the RTK-free truth) and a smoothness figure (RMS of the second
 # difference of position) per run. A benchmark, not a test: it takes hours at full length.
 #
@@ -31,6 +35,7 @@ for b in "$sim" "$slam" "$ev"; do [[ -x $b ]] || { echo "table1.sh: $b not built
 mkdir -p "$work"
 results="$work/results.csv"; extra="$work/extra.csv"
 echo "method,sequence,ate_m" > "$results"
+offline="$work/results_offline.csv"; echo "method,sequence,ate_m" > "$offline"
 echo "method,sequence,run,ate_m,smoothness_m,wall_s,gnss_attached" > "$extra"
 for seq in $sequences; do
   dir="$work/seq/$seq${duration:+_${duration}s}"
@@ -54,6 +59,10 @@ PY
 )
         att=$(grep -o '"gnss_attached":[0-9]*' "$out/run.jsonl" | tail -1 | cut -d: -f2 || true)
         echo "$mode,$seq,$ate" >> "$results"
+        off="$out/keyframes.tum"; [[ $mode == loose ]] && off="$out/trajectory_smoothed.tum"
+        ate_off=$("$ev" ape --ref "$dir/groundtruth.tum" --est "$off" --json |
+                  python3 -c 'import json,sys; print(json.load(sys.stdin)["rmse"])')
+        echo "$mode,$seq,$ate_off" >> "$offline"
         echo "$mode,$seq,$r,$ate,$smooth,$(echo "$t1 - $t0" | bc),${att:-}" >> "$extra"
       else
         echo "$mode,$seq,fail" >> "$results"
@@ -78,6 +87,9 @@ for t, r in a.items():
 print(f"{d}: raw GNSS error rms {math.sqrt(sum(e) / len(e)):.3f} m over {len(e)} fixes")
 PY
 done
-"$ev" table --results "$results" --baseline vi | tee "$work/table1.md"
+echo "online (trajectory.tum):" | tee "$work/table1.md"
+"$ev" table --results "$results" --baseline vi | tee -a "$work/table1.md"
+echo "offline (vi, tight: keyframes.tum; loose: trajectory_smoothed.tum):" | tee -a "$work/table1.md"
+"$ev" table --results "$offline" --baseline vi | tee -a "$work/table1.md"
 cat "$work/gnss_raw.txt"
 echo "per-run figures: $extra"

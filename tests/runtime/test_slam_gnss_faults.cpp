@@ -259,3 +259,48 @@ TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map 
   CHECK(dev < 0.2);
   checkIntact(f.run);
 }
+TEST_CASE("GNSS faults: a fix stamped 100 s ahead of the stream", "[slam][gnss][bad-input][future]") {
+  bool sent = false;
+  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+    std::vector<gnss::Fix> out{in};
+    if (aligned && !sent && in.t_ns > *aligned + 1'000'000'000) {
+      gnss::Fix late = in;
+      late.t_ns = in.t_ns + 100'000'000'000LL;
+      out.push_back(late);
+      sent = true;
+    }
+    return out;
+  });
+  REQUIRE(sent);
+  const Run& clean = cleanTightRun().run;
+  INFO("fixes " << f.run.stats.gnss_fixes << " rejected " << f.run.stats.gnss_rejected << " attached "
+                << f.run.stats.gnss_attached << " (clean " << clean.stats.gnss_attached << ") unattached "
+                << f.run.stats.gnss_unattached << " factor uses " << f.run.stats.gnss_factor_uses << " (clean "
+                << clean.stats.gnss_factor_uses << ")");
+  CHECK(f.run.stats.gnss_fixes == f.fixes_fed);
+  CHECK(f.run.stats.gnss_rejected >= 1);
+  CHECK(f.run.stats.gnss_attached >= clean.stats.gnss_attached - 2);
+  checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: a 300 m jump before the alignment", "[slam][gnss][bad-input][prealign]") {
+  int jumped = 0;
+  const TimeNs t_init = *viRun().imu_init_t_ns;
+  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+    if (!aligned && in.t_ns > t_init + 1'000'000'000 && jumped < 5) {
+      ++jumped;
+      return std::vector<gnss::Fix>{shifted(in, Vec3<double>(300.0, 0.0, 0.0))};
+    }
+    return std::vector<gnss::Fix>{in};
+  });
+  REQUIRE(jumped == 5);
+  const FaultRun& clean = cleanTightRun();
+  INFO("aligned " << (f.aligned_t_ns ? secondsIn(*f.aligned_t_ns) : -1.0) << " s (clean " << secondsIn(*clean.aligned_t_ns)
+                  << " s); attached " << f.run.stats.gnss_attached << " uses " << f.run.stats.gnss_factor_uses << " gated "
+                  << f.run.stats.gnss_gated << "; ATE " << ate(f.run.traj));
+  CHECK(f.aligned_t_ns.has_value());
+  REQUIRE(f.run.geo);
+  REQUIRE(clean.run.geo);
+  CHECK((f.run.geo->T_E_W.translation() - clean.run.geo->T_E_W.translation()).norm() < 1.0);
+  checkIntact(f.run);
+}

@@ -228,7 +228,7 @@ RigConfig loadRigConfig(const fs::path& file) {
   }
   cfg.gnss_rate_hz = k.number("GNSS.rate_hz", 0.0, 0.0, 100.0, "Hz");
   cfg.gnss_sigma_m = k.number("GNSS.sigma_m", 0.0, 0.0, 100.0, "m");
-  cfg.gnss_assoc_max_dt_s = k.number("GNSS.assoc_max_dt_s", 0.1, 0.001, 2.0, "s");
+  cfg.gnss_assoc_max_dt_s = k.number("GNSS.assoc_max_dt_s", 0.3, 0.001, 2.0, "s");
   {
     const std::string a = k.text("GNSS.alignment", "posyaw");
     if (a != "posyaw" && a != "se3") k.failKey("GNSS.alignment", "expected posyaw or se3, got '" + a + "'");

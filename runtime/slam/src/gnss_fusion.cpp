@@ -1,5 +1,6 @@
 #include "gnss_fusion.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include "furrow/residuals/gnss_position.hpp"
 #include "furrow/residuals/priors.hpp"
@@ -99,17 +100,56 @@ void GnssFusion::tryAlign(const Map& m) {
   const int need = opt_.alignment.n_pairs > 0 ? opt_.alignment.n_pairs : 20;
   if (static_cast<int>(s.attached.size()) < need) return;
   std::vector<Vec3<double>> p_A0, p_W;
+  std::vector<Mat3<double>> cov;
   for (const auto& [k, i] : s.attached) {
     const KeyFrame& K = m.kfs[k];
     const GnssObservation& o = K.gnss[i];
     p_A0.push_back(o.z_A0_m);
+    cov.push_back(o.cov_m2);
     // The antenna at the fix time: the keyframe's antenna moved with its velocity.
     p_W.push_back(K.state.T_W_B * ctx_.rig.lever_arm_m + K.state.v_W * seconds(o.t_ns - K.t_ns));
   }
   gnss::AlignmentConfig cfg = opt_.alignment;
   // The paper aligns on the first 20; when they do not observe the rotation, wait and use all.
   cfg.n_pairs = static_cast<int>(s.attached.size()) > need ? 0 : need;
-  const gnss::GnssAlignment a = gnss::alignGnssToWorld(p_A0, p_W, cfg);
+  // Outliers (multipath, a jump) would bend the fit and every residual after it, and inflate
+  // the yaw σ estimated from the residuals until the alignment is refused for ever. So: a first
+  // fit without the yaw test, a fit on the better half of the pairs by its residuals (free of a
+  // minority of outliers), the pairs outside the innovation gate of that fit dropped, and the
+  // real (tested) fit on the rest. Refused when a quarter of the pairs or more are outside.
+  gnss::AlignmentConfig free_cfg = cfg;
+  free_cfg.max_yaw_std_deg = 180;
+  free_cfg.min_cross_spread_m = 0;
+  gnss::GnssAlignment a = gnss::alignGnssToWorld(p_A0, p_W, free_cfg);
+  if (a.ok) {
+    const std::size_t n = cfg.n_pairs > 0 ? std::min<std::size_t>(p_A0.size(), static_cast<std::size_t>(cfg.n_pairs)) : p_A0.size();
+    auto chi2 = [&](const gnss::GnssAlignment& f, std::size_t j) {
+      const Vec3<double> r = f.T_W_A0.so3().inverse() * (p_W[j] - f.T_W_A0 * p_A0[j]);
+      return r.dot(cov[j].ldlt().solve(r));
+    };
+    std::vector<std::pair<double, std::size_t>> by_chi2;
+    for (std::size_t j = 0; j < n; ++j) by_chi2.emplace_back(chi2(a, j), j);
+    std::sort(by_chi2.begin(), by_chi2.end());
+    std::vector<Vec3<double>> in_A0, in_W;
+    for (std::size_t j = 0; j < (n + 1) / 2; ++j) in_A0.push_back(p_A0[by_chi2[j].second]), in_W.push_back(p_W[by_chi2[j].second]);
+    free_cfg.n_pairs = 0;
+    free_cfg.min_horizontal_spread_m = 0;  // checked on all pairs above
+    const gnss::GnssAlignment half = gnss::alignGnssToWorld(in_A0, in_W, free_cfg);
+    in_A0.clear();
+    in_W.clear();
+    for (std::size_t j = 0; j < n; ++j)
+      if (chi2(half.ok ? half : a, j) <= opt_.gate_chi2) in_A0.push_back(p_A0[j]), in_W.push_back(p_W[j]);
+    const std::size_t dropped = n - in_A0.size();
+    if (4 * dropped >= n) {
+      a.ok = false;
+      a.reason = std::to_string(dropped) + " of " + std::to_string(n) + " pairs outside the gate of the fit";
+    } else {
+      cfg.n_pairs = 0;
+      a = gnss::alignGnssToWorld(in_A0, in_W, cfg);
+      if (a.ok && dropped > 0)
+        ctx_.log_line(JsonLine("gnss_align_outliers").add("map", m.id).add("dropped", dropped).add("pairs", n));
+    }
+  }
   if (!a.ok) {
     if (a.reason != s.last_refusal)
       ctx_.log_line(JsonLine("gnss_align_wait").add("map", m.id).add("pairs", s.attached.size()).add("why", a.reason));

@@ -17,7 +17,7 @@
 namespace furrow::slam::detail {
 
 struct GnssOptions {
-  double assoc_max_dt_s = 0.1;     // fix ↔ keyframe time threshold [s]
+  double assoc_max_dt_s = 0.3;     // fix ↔ keyframe time threshold [s]
   bool propagate = true;           // carry the fix to the keyframe time with the keyframe velocity
   gnss::CovarianceConfig covariance{5.0, 10.0, 0.15, 0.25};  // defaults, floors [m]
   double huber_sigma = 2.7955;     // √7.815 (3 dof, 95 %)

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdlib>
 #include <cmath>
 #include <unordered_map>
 #include "furrow/residuals/bias_random_walk.hpp"
@@ -287,14 +286,15 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   }
   if (soft_anchors) {
     // With the anchors fixed, the window could only follow the visual-inertial drift of the
-    // past and the GNSS factors would have no leverage on it (measured: tight within 1 % of vi).
-    // A prior keeps each anchor near its estimate, so the reference moves the map slowly.
+    // past and the GNSS factors would have no leverage on it (measured on rosario_like_01,
+    // 120 s: tight ATE 0.234 m against vi 0.236 m). A prior keeps each anchor near its
+    // estimate, so that the reference moves the map slowly. Measured there, every fix
+    // associated: 0.139 m at σ 0.05 m, 0.003 rad (vertical RMS 0.019 m) and at 0.1 m, 0.005 rad
+    // (vertical 0.034 m: GNSS noise enters); with fixes within 0.1 s of a keyframe only:
+    // 0.244 / 0.193 / 0.155 / 0.196 m at 0.01 / 0.03 / 0.1 / 0.3 m (rad: σ_m / 20 … σ_m / 15).
     Mat6<double> L = Mat6<double>::Zero();
-    double sr = tu.anchor_sigma_rad, sm = tu.anchor_sigma_m;
-    if (const char* e = std::getenv("FURROW_XR")) sr = std::atof(e);
-    if (const char* e = std::getenv("FURROW_XM")) sm = std::atof(e);
-    L.topLeftCorner<3, 3>() = Mat3<double>::Identity() / sr;
-    L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / sm;
+    L.topLeftCorner<3, 3>() = Mat3<double>::Identity() / tu.anchor_sigma_rad;
+    L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / tu.anchor_sigma_m;
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free) P.addResidual(residuals::PosePrior<double>(slots[s].st.T_W_B), {b_pose[s]}, L);
   }

@@ -42,7 +42,7 @@ struct Tuning {
   double ref_velocity_sigma_mps = 0.05;  // prior on the reference frame's velocity in tracking
   // Anchor keyframes of a local BA (the one before the window, covisible older ones) when an
   // absolute reference observes the drift: a prior at their estimate instead of fixed [m, rad].
-  double anchor_sigma_m = 0.03, anchor_sigma_rad = 0.002;
+  double anchor_sigma_m = 0.05, anchor_sigma_rad = 0.003;
   // Keyframes kept with their features behind the newest (older ones are slimmed).
   int keep_features_keyframes = 40;
 };

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <deque>
 #include "furrow/slam/loose_fusion.hpp"
+#include "furrow/slam/player.hpp"
 #include "gnss_fusion.hpp"
 #include "local_mapping.hpp"
 #include "tracking.hpp"
@@ -35,6 +36,10 @@ const char* toString(TrackingState s) {
   return "?";
 }
 
+namespace {
+constexpr TimeNs kGnssMaxLeadNs = 2'000'000'000;  // GNSS stamp ahead of the IMU/camera clock
+}  // namespace
+
 struct System::Impl {
   detail::Context ctx;
   detail::LocalMapper mapper;
@@ -44,6 +49,10 @@ struct System::Impl {
   TimeNs last_frame_ns = std::numeric_limits<TimeNs>::min();
   TimeNs last_gnss_ns = std::numeric_limits<TimeNs>::min();
   std::vector<FramePose> frames;
+  // Loose: the online output, each frame through its segment's then-latest T_E_W (frames before
+  // the segment's first alignment take that first T_E_W once it exists).
+  std::vector<FramePose> loose_online;
+  std::vector<std::size_t> loose_unaligned;
   std::int64_t gnss_fixes = 0, gnss_rejected = 0;
   double imu_period_s;
   std::unique_ptr<detail::GnssFusion> tight;
@@ -161,7 +170,25 @@ FramePose System::addStereo(const StereoImages& stamped) {
   if (out.tracking == TrackingState::kWaitingForImu) return out;
   if (out.keyframe && I.ctx.options.deterministic) I.mapper.waitIdle();
   I.frames.push_back(out);
-  if (I.loose) I.loose->addOdometry(out.t_ns, out.state.T_W_B, out.map_id);
+  if (I.loose) {
+    FramePose p = out;
+    if (const auto T_E_B = I.loose->addOdometry(out.t_ns, out.state.T_W_B, out.map_id)) {
+      const SE3d T_E_W = *T_E_B * out.state.T_W_B.inverse();
+      auto to_E = [&](FramePose& f) {
+        f.state.T_W_B = T_E_W * f.state.T_W_B;
+        f.state.v_W = T_E_W.so3() * f.state.v_W;
+      };
+      to_E(p);
+      for (std::size_t i : I.loose_unaligned)
+        if (I.loose_online[i].map_id == out.map_id) to_E(I.loose_online[i]);
+      I.loose_unaligned.clear();
+    } else {
+      if (!I.loose_unaligned.empty() && I.loose_online[I.loose_unaligned.back()].map_id != out.map_id)
+        I.loose_unaligned.clear();  // a segment that never aligned stays in its own W
+      I.loose_unaligned.push_back(I.loose_online.size());
+    }
+    I.loose_online.push_back(p);
+  }
   if (on_frame) on_frame(out);
   return out;
 }
@@ -171,23 +198,23 @@ void System::addGnss(const gnss::Fix& stamped) {
   gnss::Fix fix = stamped;
   fix.t_ns -= I.ctx.rig.gnss_time_offset_ns;
   ++I.gnss_fixes;
-  if (fix.t_ns < I.last_gnss_ns) {
-    I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", "time going backwards"));
-    return;
-  }
+  auto refuse = [&](const char* why) {
+    ++I.gnss_rejected;
+    I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", why));
+  };
+  if (fix.t_ns < I.last_gnss_ns) return refuse("time going backwards");
+  // A stamp far ahead of the IMU clock is a receiver time error; taken, it would make every
+  // later (correct) fix look like time going backwards and end GNSS for the run.
+  const TimeNs newest = std::max(I.last_imu_ns, I.last_frame_ns);
+  if (newest != std::numeric_limits<TimeNs>::min() && fix.t_ns > newest + kGnssMaxLeadNs)
+    return refuse("stamp more than 2 s ahead of the IMU and camera");
   I.last_gnss_ns = fix.t_ns;
   std::string why;
   if (I.tight) {
-    if (!I.tight->addFix(fix, why)) {
-      ++I.gnss_rejected;
-      I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", why));
-    }
+    if (!I.tight->addFix(fix, why)) refuse(why.c_str());
   } else if (I.loose) {
     const FixStatus st = I.loose->addFix(fix);
-    if (st != FixStatus::kAccepted) {
-      ++I.gnss_rejected;
-      I.ctx.log_line(JsonLine("gnss_rejected").add("t_ns", static_cast<std::int64_t>(fix.t_ns)).add("why", toString(st)));
-    }
+    if (st != FixStatus::kAccepted) refuse(toString(st));
   }
 }
 
@@ -195,11 +222,8 @@ void System::finish() {
   impl_->mapper.waitIdle();
   if (impl_->loose) impl_->loose->optimize();
   const Stats s = stats();
-  impl_->ctx.log_line(JsonLine("system_summary").add("frames", s.frames).add("keyframes", s.keyframes)
-                          .add("map_points", s.map_points).add("resets", s.resets).add("imu_initialised", s.imu_initialised)
-                          .add("gnss_fixes", s.gnss_fixes).add("gnss_rejected", s.gnss_rejected)
-                          .add("gnss_attached", s.gnss_attached).add("gnss_unattached", s.gnss_unattached)
-                          .add("gnss_factor_uses", s.gnss_factor_uses).add("gnss_gated", s.gnss_gated));
+  JsonLine line("system_summary");
+  impl_->ctx.log_line(addSummary(line, s));
 }
 
 std::optional<System::GeoReference> System::geoReference() const {
@@ -256,6 +280,11 @@ std::vector<FramePose> System::keyframes() const {
 
 std::vector<FramePose> System::trajectory() const {
   if (!impl_->loose) return impl_->frames;
+  return impl_->loose_online;
+}
+
+std::vector<FramePose> System::smoothedTrajectory() const {
+  if (!impl_->loose) return keyframes();
   // Loose: the pose graph's smoothed poses (one per frame, in time order), in its ENU frame.
   std::vector<FramePose> out = impl_->frames;
   const std::vector<FusedPose> fused = impl_->loose->trajectory();

@@ -43,7 +43,8 @@ usage:
   furrow-slam --help
 
   --euroc DIR        the folder that contains mav0/ (cam0, cam1, imu0)
-  --out OUT          output folder (created): trajectory.tum, keyframes.tum, run.jsonl; once GNSS
+  --out OUT          output folder (created): trajectory.tum, keyframes.tum, run.jsonl (loose:
+                     also trajectory_smoothed.tum); once GNSS
                      is aligned (tight, loose) trajectory_enu.tum and trajectory_lla.csv; with
                      ground truth, ate.json, trajectory.png, trajectory.svg
   --config C         rig configuration (YAML, ORB-SLAM3-style keys); default DIR/furrow.yaml
@@ -65,7 +66,12 @@ alignment when the ground truth moves less than 0.2 m, where SE(3) is degenerate
 
 trajectory.tum: one line per tracked frame, "t x y z qx qy qz qw", t in seconds with 9
 decimals (exact nanoseconds), the body (IMU) pose T_W_B; written and flushed frame by frame.
-In loose mode it is rewritten at the end with the fused trajectory.
+In loose mode it is rewritten at the end with the online fused poses: each frame through the
+pose graph's T_E_W as it stood at that frame (as VINS-Fusion's global fusion publishes them;
+frames before the first alignment take the first T_E_W), in E; trajectory_smoothed.tum has
+the pose graph's final smoothing of every frame (offline, uses later fixes).
+keyframes.tum: the keyframes as the map holds them at the end (vi, tight: the offline output,
+refined by the local BAs that followed each keyframe).
 
 Geo-referenced outputs (tight and loose, written at the end when GNSS was aligned; the reason
 they are not is the "geo_why" key of the run.jsonl summary):
@@ -468,11 +474,16 @@ int run(const Options& o) {
     traj_guard.reset();
   }
   const std::size_t n_kf = writeTumFile(kf_path, slam.keyframes());
+  // Loose: the pose graph's final smoothing of every frame (offline; trajectory.tum is online).
+  std::int64_t smoothed = -1;
+  if (mode == slam::FusionMode::kLoose)
+    smoothed = static_cast<std::int64_t>(writeTumFile(o.out / "trajectory_smoothed.tum", slam.smoothedTrajectory()));
   const GeoOutputs geo = writeGeoOutputs(o.out, mode, slam);
   const slam::System::Stats st = slam.stats();
   slam::JsonLine summary("summary");
   summary.add("poses_written", written).add("nan_poses", skipped_nan).add("frames_dropped", ps.frames_dropped);
   slam::addSummary(summary, st).add("geo_written", geo.written);
+  if (smoothed >= 0) summary.add("smoothed_poses", smoothed);
   if (geo.written)
     summary.add("geo_poses", geo.poses)
         .add("geo_left_out", geo.left_out)

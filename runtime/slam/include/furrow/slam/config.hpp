@@ -37,7 +37,7 @@
 /// | `GNSS.origin_lat_deg/lon_deg/h_m` | deg, m | – | geodetic origin (generated sequences) |
 /// | `GNSS.rate_hz` | Hz | 0 | nominal fix rate (informative) |
 /// | `GNSS.sigma_m` | m | 0 | nominal receiver σ per axis (informative) |
-/// | `GNSS.assoc_max_dt_s` | s | 0.1 | fix ↔ keyframe association threshold (tight) |
+/// | `GNSS.assoc_max_dt_s` | s | 0.3 | fix ↔ keyframe association threshold (tight; the fix is carried to the keyframe time with its velocity) |
 /// | `GNSS.alignment` | – | posyaw | `posyaw` (4-DoF, W is gravity-aligned) or `se3` (the paper) |
 /// | `GNSS.align_min_spread_m` | m | 8 | horizontal spread of the fixes before aligning |
 /// | `GNSS.align_max_yaw_std_deg` | deg | 0.5 | align only once yaw is known to this |
@@ -94,7 +94,7 @@ struct RigConfig {
   std::optional<Vec3<double>> gnss_origin_lla;      ///< lat [deg], lon [deg], h [m]
   double gnss_rate_hz = 0;
   double gnss_sigma_m = 0;
-  double gnss_assoc_max_dt_s = 0.1;        ///< [s]
+  double gnss_assoc_max_dt_s = 0.3;        ///< [s]
   bool gnss_align_se3 = false;             ///< SE(3) alignment (the paper) instead of 4-DoF
   double gnss_align_min_spread_m = 8.0;    ///< [m]
   double gnss_align_max_yaw_std_deg = 0.5; ///< [deg]

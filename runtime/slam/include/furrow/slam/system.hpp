@@ -85,9 +85,14 @@ class System {
   const std::vector<FramePose>& frames() const;
   /// The keyframes of all maps with their current (optimised) states, in time order.
   std::vector<FramePose> keyframes() const;
-  /// The output trajectory of the mode: `vi`/`tight` the tracked frames (kLoose: the fused
-  /// trajectory after `finish()`), in time order.
+  /// The online output of the mode, one pose per tracked frame in time order, as a robot would
+  /// have had it at the frame's time: `vi`/`tight` the tracked frames in W; `loose` each frame
+  /// through the pose graph's then-latest T_E_W, in E, as VINS-Fusion's global fusion publishes
+  /// it (frames before a segment's first alignment take that first T_E_W).
   std::vector<FramePose> trajectory() const;
+  /// The offline (smoothed) output after `finish()`: `vi`/`tight` the keyframes as the map holds
+  /// them at the end (`keyframes()`); `loose` the pose graph's final smoothed pose of every frame.
+  std::vector<FramePose> smoothedTrajectory() const;
 
   /// Where the trajectory of a map sits on the Earth, once GNSS is aligned (tight: the
   /// paper's A0 and R_A0_W; loose: the pose graph's ENU frame E).
