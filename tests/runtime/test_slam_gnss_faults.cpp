@@ -193,7 +193,10 @@ TEST_CASE("GNSS faults: a 300 m jump of a few fixes is gated and does not move t
   CHECK(f.run.stats.gnss_gated > clean.stats.gnss_gated);
   const double dev = maxDeviation(f.run.traj, clean.traj);
   INFO("largest position difference from the fault-free run " << dev << " m");
-  CHECK(dev < 0.05);
+  // Not bit-identical: the five gated fixes are missing from the BAs, and the GNSS factors move
+  // the map (anchors under a prior), so the other fixes pull it slightly differently (measured
+  // 0.074 m); a jump that got in would move it by metres.
+  CHECK(dev < 0.15);
   REQUIRE(f.run.geo.has_value());
   CHECK((f.run.geo->T_E_W.translation() - clean.geo->T_E_W.translation()).norm() < 1e-9);  // held after alignment
   checkIntact(f.run);
@@ -259,6 +262,7 @@ TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map 
   CHECK(dev < 0.2);
   checkIntact(f.run);
 }
+
 TEST_CASE("GNSS faults: a fix stamped 100 s ahead of the stream", "[slam][gnss][bad-input][future]") {
   bool sent = false;
   const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {

@@ -113,42 +113,50 @@ void GnssFusion::tryAlign(const Map& m) {
   // The paper aligns on the first 20; when they do not observe the rotation, wait and use all.
   cfg.n_pairs = static_cast<int>(s.attached.size()) > need ? 0 : need;
   // Outliers (multipath, a jump) would bend the fit and every residual after it, and inflate
-  // the yaw σ estimated from the residuals until the alignment is refused for ever. So: a first
-  // fit without the yaw test, a fit on the better half of the pairs by its residuals (free of a
-  // minority of outliers), the pairs outside the innovation gate of that fit dropped, and the
-  // real (tested) fit on the rest. Refused when a quarter of the pairs or more are outside.
+  // the yaw σ estimated from the residuals until the alignment is refused for ever. So the
+  // pair of largest innovation χ² is dropped and the fit repeated (without the yaw test) while
+  // that χ² is beyond the gate, then the real (tested) fit runs on the rest. Refused when a
+  // quarter of the pairs or more would go.
+  const std::size_t n = cfg.n_pairs > 0 ? std::min<std::size_t>(p_A0.size(), static_cast<std::size_t>(cfg.n_pairs)) : p_A0.size();
   gnss::AlignmentConfig free_cfg = cfg;
+  free_cfg.n_pairs = 0;
   free_cfg.max_yaw_std_deg = 180;
   free_cfg.min_cross_spread_m = 0;
-  gnss::GnssAlignment a = gnss::alignGnssToWorld(p_A0, p_W, free_cfg);
-  if (a.ok) {
-    const std::size_t n = cfg.n_pairs > 0 ? std::min<std::size_t>(p_A0.size(), static_cast<std::size_t>(cfg.n_pairs)) : p_A0.size();
-    auto chi2 = [&](const gnss::GnssAlignment& f, std::size_t j) {
-      const Vec3<double> r = f.T_W_A0.so3().inverse() * (p_W[j] - f.T_W_A0 * p_A0[j]);
-      return r.dot(cov[j].ldlt().solve(r));
-    };
-    std::vector<std::pair<double, std::size_t>> by_chi2;
-    for (std::size_t j = 0; j < n; ++j) by_chi2.emplace_back(chi2(a, j), j);
-    std::sort(by_chi2.begin(), by_chi2.end());
-    std::vector<Vec3<double>> in_A0, in_W;
-    for (std::size_t j = 0; j < (n + 1) / 2; ++j) in_A0.push_back(p_A0[by_chi2[j].second]), in_W.push_back(p_W[by_chi2[j].second]);
-    free_cfg.n_pairs = 0;
-    free_cfg.min_horizontal_spread_m = 0;  // checked on all pairs above
-    const gnss::GnssAlignment half = gnss::alignGnssToWorld(in_A0, in_W, free_cfg);
+  std::vector<std::size_t> kept(n);
+  for (std::size_t j = 0; j < n; ++j) kept[j] = j;
+  std::vector<Vec3<double>> in_A0, in_W;
+  auto select = [&] {
     in_A0.clear();
     in_W.clear();
-    for (std::size_t j = 0; j < n; ++j)
-      if (chi2(half.ok ? half : a, j) <= opt_.gate_chi2) in_A0.push_back(p_A0[j]), in_W.push_back(p_W[j]);
-    const std::size_t dropped = n - in_A0.size();
-    if (4 * dropped >= n) {
-      a.ok = false;
-      a.reason = std::to_string(dropped) + " of " + std::to_string(n) + " pairs outside the gate of the fit";
-    } else {
+    for (std::size_t j : kept) in_A0.push_back(p_A0[j]), in_W.push_back(p_W[j]);
+  };
+  gnss::GnssAlignment a;
+  for (;;) {
+    select();
+    a = gnss::alignGnssToWorld(in_A0, in_W, free_cfg);
+    if (!a.ok) break;
+    free_cfg.min_horizontal_spread_m = 0;  // checked on all pairs
+    double worst = -1;
+    std::size_t worst_at = 0;
+    for (std::size_t q = 0; q < kept.size(); ++q) {
+      const std::size_t j = kept[q];
+      const Vec3<double> r = a.T_W_A0.so3().inverse() * (p_W[j] - a.T_W_A0 * p_A0[j]);
+      const double c = r.dot(cov[j].ldlt().solve(r));
+      if (c > worst) worst = c, worst_at = q;
+    }
+    if (worst <= opt_.gate_chi2) {
       cfg.n_pairs = 0;
       a = gnss::alignGnssToWorld(in_A0, in_W, cfg);
-      if (a.ok && dropped > 0)
-        ctx_.log_line(JsonLine("gnss_align_outliers").add("map", m.id).add("dropped", dropped).add("pairs", n));
+      if (a.ok && kept.size() < n)
+        ctx_.log_line(JsonLine("gnss_align_outliers").add("map", m.id).add("dropped", n - kept.size()).add("pairs", n));
+      break;
     }
+    if (4 * (n - kept.size() + 1) >= n) {
+      a.ok = false;
+      a.reason = "a quarter or more of " + std::to_string(n) + " pairs outside the gate of the fit";
+      break;
+    }
+    kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(worst_at));
   }
   if (!a.ok) {
     if (a.reason != s.last_refusal)
@@ -213,7 +221,8 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
 
     const bool is_newest = it.kf == newest;
     newest_seen |= is_newest;
-    if (chi2 > opt_.gate_chi2 && s.consecutive_gated < opt_.regate_after) {
+    const bool gate_open = s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9);
+    if (chi2 > opt_.gate_chi2 && !gate_open) {
       ++stats_.gated;
       newest_gated |= is_newest;
       continue;
@@ -231,11 +240,11 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
   }
   if (newest_seen) {
     if (newest_gated) {
-      ++s.consecutive_gated;
+      if (s.gated_since_ns < 0) s.gated_since_ns = ba_t_ns_;
     } else {
-      if (s.consecutive_gated >= opt_.regate_after)
-        ctx_.log_line(JsonLine("gnss_regated").add("map", s.map_id).add("after", s.consecutive_gated));
-      s.consecutive_gated = 0;
+      if (s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9))
+        ctx_.log_line(JsonLine("gnss_regated").add("map", s.map_id).add("after_s", seconds(ba_t_ns_ - s.gated_since_ns)));
+      s.gated_since_ns = -1;
     }
   }
 }

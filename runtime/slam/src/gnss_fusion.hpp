@@ -4,7 +4,7 @@
 // associated fix after IMU initialisation, aligned to W by Umeyama on the first fixes, and
 // added to the local inertial BA as the core's GNSS position factor with a robust kernel.
 // Beyond the paper: receiver-quality gate, covariance floor, χ² gating of innovations against
-// the current estimate (with re-acceptance after a run of rejections, e.g. after a dropout), an
+// the current estimate (reopened after 30 s of rejections), an
 // optional random-walk GNSS bias state, and re-anchoring on every new map.
 #include <deque>
 #include <mutex>
@@ -22,7 +22,10 @@ struct GnssOptions {
   gnss::CovarianceConfig covariance{5.0, 10.0, 0.15, 0.25};  // defaults, floors [m]
   double huber_sigma = 2.7955;     // √7.815 (3 dof, 95 %)
   double gate_chi2 = 16.27;        // innovation gate (3 dof, 99.9 %)
-  int regate_after = 8;            // consecutive rejected fixes after which the gate is reopened
+  // The gate reopens after the newest keyframe's fixes were refused for this long: the estimate,
+  // not the receiver, is then the suspect. Long enough for a wrong RTK-fixed episode (tested:
+  // 10 s) to stay out; a count of 8 keyframes let it in.
+  double regate_after_s = 30.0;
   int min_satellites = 4;
   double max_hdop = 5.0;
   // R_A0_W from the first 20 pairs. The paper fits SE(3); with W gravity-aligned by the IMU
@@ -81,7 +84,7 @@ class GnssFusion final : public BaFactorSource {
     Vec3<double> bias = Vec3<double>::Zero();
     Mat3<double> bias_cov = Mat3<double>::Zero();
     TimeNs bias_t_ns = 0;
-    int consecutive_gated = 0;
+    TimeNs gated_since_ns = -1;  // keyframe time from which the newest fixes were all gated
     std::string last_refusal;
   };
   struct Item {
