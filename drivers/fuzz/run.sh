@@ -1,11 +1,21 @@
 #!/usr/bin/env bash
-# Build the drivers' libFuzzer targets with clang-14 and run each for SECONDS (default 60).
-# Usage: drivers/fuzz/run.sh [SECONDS]   (env: FURROW_FUZZ_BUILD_DIR, FURROW_FUZZ_JOBS)
+# Build the drivers' libFuzzer targets with clang-14 and run them: the stream lexer for SECONDS
+# (default 60), the NMEA and UBX parsers for PARSER_SECONDS each (default SECONDS / 2).
+# Usage: drivers/fuzz/run.sh [SECONDS [PARSER_SECONDS]]   (env: FURROW_FUZZ_BUILD_DIR, FURROW_FUZZ_JOBS)
 # Seeds: the gpsd captures in $FURROW_SHARED_DATA_DIR/gpsd (whole files for the lexer, single
 # sentences / payloads for the parsers). A crash leaves crash-* files in the run directory and
 # makes the script fail.
+# Why the parsers get less time: their inputs are one sentence / one payload and their coverage
+# levels off early. From an empty corpus (a fresh clone) the NMEA fuzzer reached cov 385 within
+# 260k runs of its 30 s, the level a 60 s run over the corpus of earlier runs ends at, and the
+# UBX fuzzer reached its 41 within 63k runs (under a second); the lexer, whose inputs are whole
+# multi-frame streams, was still finding new coverage at the end of its 60 s, so it keeps them.
+# With FURROW_FUZZ_JOBS >= 2 the lexer runs on one core while the parsers run one after the
+# other on another (libFuzzer is single-threaded): max(SECONDS, 2 * PARSER_SECONDS) of wall
+# time instead of the sum.
 set -euo pipefail
 seconds="${1:-60}"
+parser_seconds="${2:-$(( (seconds + 1) / 2 ))}"
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
 build="${FURROW_FUZZ_BUILD_DIR:-$root/build-fuzz}"
@@ -45,13 +55,32 @@ for f in sorted(os.listdir(src)):
 PY
 fi
 
-status=0
 declare -A max_len=([lexer]=4096 [nmea]=256 [ubx]=128)  # a few frames / one sentence / one payload
+declare -A budget=([lexer]="$seconds" [nmea]="$parser_seconds" [ubx]="$parser_seconds")
+# fuzz_one T: runs fuzz_T for its budget; the exit status goes to fuzz_T.rc, the output to fuzz_T.log.
+fuzz_one() {
+  local t="$1" rc=0
+  (cd "$work" && "$build/drivers/fuzz_$t" -max_total_time="${budget[$t]}" -max_len="${max_len[$t]}" \
+      -print_final_stats=1 -artifact_prefix="$work/crash_$t-" "corpus_$t" "seeds_$t" >"$work/fuzz_$t.log" 2>&1) || rc=$?
+  echo "$rc" >"$work/fuzz_$t.rc"
+}
+rm -f "$work"/fuzz_*.rc
+echo "== fuzz_lexer for ${seconds}s, fuzz_nmea and fuzz_ubx for ${parser_seconds}s each ($jobs jobs)"
+if [ "$jobs" -ge 2 ]; then
+  fuzz_one lexer &
+  lexer_pid=$!
+  fuzz_one nmea
+  fuzz_one ubx
+  wait "$lexer_pid"
+else
+  for t in lexer nmea ubx; do fuzz_one "$t"; done
+fi
+
+status=0
 for t in lexer nmea ubx; do
-  echo "== fuzz_$t for ${seconds}s"
   log="$work/fuzz_$t.log"
-  if ! (cd "$work" && "$build/drivers/fuzz_$t" -max_total_time="$seconds" -max_len="${max_len[$t]}" -print_final_stats=1 \
-      -artifact_prefix="$work/crash_$t-" "corpus_$t" "seeds_$t" >"$log" 2>&1); then
+  echo "== fuzz_$t (${budget[$t]}s)"
+  if [ "$(cat "$work/fuzz_$t.rc" 2>/dev/null || echo 1)" != 0 ]; then
     status=1
     tail -n 40 "$log"
   fi
