@@ -30,10 +30,12 @@ target_sources(furrow_slam PRIVATE $<TARGET_OBJECTS:furrow_slam_bag>)
 target_link_libraries(furrow_slam PRIVATE furrow_ros1)
 
 # The bag reader's test (tests/runtime/test_bag_source.cpp) writes bags itself with rosbag's
-# writer; its target is made later (tests/ comes after runtime/), hence the deferred call.
+# writer, with the message types of src/ros1_messages.hpp; its target is made later (tests/ comes
+# after runtime/), hence the deferred call (run in the top directory: paths from the project root).
 function(furrow_link_ros1_into_bag_test)
   if(TARGET runtime_test_bag_source)
     target_link_libraries(runtime_test_bag_source PRIVATE furrow_ros1)
+    target_include_directories(runtime_test_bag_source PRIVATE ${PROJECT_SOURCE_DIR}/runtime/slam/src)
   endif()
 endfunction()
 cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL furrow_link_ros1_into_bag_test)

@@ -4,9 +4,6 @@
 #include <catch2/catch.hpp>
 
 #include <rosbag/bag.h>
-#include <sensor_msgs/Image.h>
-#include <sensor_msgs/Imu.h>
-#include <sensor_msgs/NavSatFix.h>
 
 #include <array>
 #include <cmath>
@@ -21,6 +18,7 @@
 #include "furrow/sim/scenario.hpp"
 #include "furrow/slam/asl_source.hpp"
 #include "furrow/slam/bag_source.hpp"
+#include "ros1_messages.hpp"  // runtime/slam/src: the C++20 ROS1 message types
 
 using namespace furrow;
 using namespace furrow::slam;
@@ -28,22 +26,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// The ROS1 message templates with an allocator that has `rebind` (C++20; see bag_source.cpp).
-template <class T>
-struct MsgAllocator : std::allocator<T> {
-  using value_type = T;
-  MsgAllocator() noexcept = default;
-  template <class U>
-  MsgAllocator(const MsgAllocator<U>&) noexcept {}
-  template <class U>
-  struct rebind {
-    using other = MsgAllocator<U>;
-  };
-};
-using RosImage = sensor_msgs::Image_<MsgAllocator<void>>;
-using RosImu = sensor_msgs::Imu_<MsgAllocator<void>>;
-using RosFix = sensor_msgs::NavSatFix_<MsgAllocator<void>>;
-using RosStatus = RosFix::_status_type;
+using ros1::RosFix;
+using ros1::RosImage;
+using ros1::RosImu;
+using ros1::RosStatus;
 
 constexpr TimeNs kT0 = 1'600'000'000'000'000'000;
 constexpr TimeNs kMs = 1'000'000;

@@ -1,17 +1,11 @@
 // ROS1 bag reader (see bag_source.hpp for the mapping of topics, time stamps and errors).
 //
-// The ROS1 message headers of Debian (gencpp output) name `std::allocator<void>::rebind`, which
-// C++20 removed; furrow's headers need C++20. The messages are templates on their container
-// allocator, so they are instantiated here with `MsgAllocator`, a std::allocator that keeps
-// the member `rebind` (same layout, same serialisation, same MD5 sums and data types), and this
-// file is compiled as C++20 like the rest of furrow_slam.
+// The ROS1 messages come from ros1_messages.hpp, which makes them usable in C++20, so this file
+// is compiled as C++20 like the rest of furrow_slam.
 #include "furrow/slam/bag_source.hpp"
 
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
-#include <sensor_msgs/Image.h>
-#include <sensor_msgs/Imu.h>
-#include <sensor_msgs/NavSatFix.h>
 
 #include <Eigen/Cholesky>
 #include <algorithm>
@@ -23,28 +17,16 @@
 #include <sstream>
 
 #include "furrow/common/error.hpp"
+#include "ros1_messages.hpp"
 
 namespace furrow::slam {
 
 namespace {
 
-/// std::allocator with the member template `rebind` that the ROS1 message headers use.
-template <class T>
-struct MsgAllocator : std::allocator<T> {
-  using value_type = T;
-  MsgAllocator() noexcept = default;
-  template <class U>
-  MsgAllocator(const MsgAllocator<U>&) noexcept {}
-  template <class U>
-  struct rebind {
-    using other = MsgAllocator<U>;
-  };
-};
-
-using RosImage = sensor_msgs::Image_<MsgAllocator<void>>;
-using RosImu = sensor_msgs::Imu_<MsgAllocator<void>>;
-using RosFix = sensor_msgs::NavSatFix_<MsgAllocator<void>>;
-using RosStatus = RosFix::_status_type;
+using ros1::RosFix;
+using ros1::RosImage;
+using ros1::RosImu;
+using ros1::RosStatus;
 
 enum class Kind { kLeft = 0, kRight = 1, kImu, kGnss };
 
