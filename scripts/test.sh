@@ -3,13 +3,15 @@
 #   bash scripts/test.sh
 # Stages, in order (each one's output also goes to <build>/logs/<stage>.log):
 #   deps         scripts/install-deps.sh --cross (apt-get update + install what is missing)
-#   native       RelWithDebInfo build of everything, ctest
-#   sanitize     Debug build with ASan+UBSan of the core (and drivers) tests, ctest
+#   native       RelWithDebInfo build of everything (-O2, -g1), ctest
+#   sanitize     Debug build (-O0, asserts on, -g1) with ASan+UBSan of the core (and drivers)
+#                tests, ctest
 #   cross-arm64  aarch64 cross build of the core (and drivers) tests against a Debian sysroot
 #                (scripts/make-sysroot.sh, cached), ctest through qemu-aarch64
 #   cross-armhf  the same for 32-bit ARM (arm-linux-gnueabihf, qemu-arm)
 #   consumer     cmake --install to a temporary prefix + the outside project tests/consumer
-#   fuzz         drivers/fuzz/run.sh 60 (only when that script exists)
+#   fuzz         drivers/fuzz/run.sh 60 30: the lexer 60 s, the NMEA and UBX parsers 30 s each,
+#                the lexer in parallel with the parsers (only when that script exists)
 # Ends with a summary (stage, result, test counts, seconds) and the closing line
 # `N passed, N failed` over the ctest tests of all stages, where the consumer check and the
 # fuzzing run count as one test each, and a stage that fails before its tests run (deps,
@@ -23,13 +25,33 @@
 #   FURROW_CI_BUILD_DIR  build directories (default <repo>/build-ci)
 #   FURROW_CI_JOBS       parallel build and test jobs (default: the number of cores)
 #   FURROW_SYSROOT_CACHE where sysroots are kept between runs (default /var/cache/furrow-sysroots)
-#   FURROW_FUZZ_SECONDS  seconds per fuzzer in the fuzz stage (default 60)
+#   FURROW_FUZZ_SECONDS  seconds for the stream-lexer fuzzer in the fuzz stage (default 60)
+#   FURROW_FUZZ_PARSER_SECONDS  seconds for each parser fuzzer (default FURROW_FUZZ_SECONDS / 2)
+#   FURROW_CI_NATIVE_FLAGS    CMAKE_CXX_FLAGS_RELWITHDEBINFO of the native stage (default -O2 -g1 -DNDEBUG)
+#   FURROW_CI_SANITIZE_FLAGS  CMAKE_CXX_FLAGS_DEBUG of the sanitize stage (default -g1)
+#
+# Build time (CI must stay well under 40 minutes on 2 cores). Everything below is passed as
+# cache variables or arguments from this script; a user's own build keeps CMake's defaults.
+#   - native and sanitize: -g1 (line tables and function names: enough for ASan/UBSan reports
+#     and backtraces) instead of -g; the same code at the same -O level. Full -g costs about a
+#     sixth of the compile time of a test source (test_priors.cpp under ASan: 37.8 -> 32.6 CPU
+#     s with -g1). -O1 for the sanitizers was not taken: it makes that source 25 % slower to
+#     compile (47 CPU s), a cost paid by every test source, while only core.preintegration is
+#     slow under ASan (163 CPU s at -O0; the other core tests take under 2 s each).
+#   - FURROW_TEST_PCH=ON (tests/CMakeLists.txt) in native, sanitize and the cross stages: one
+#     precompiled header (Catch2 + Eigen) per build instead of each test source parsing them.
+#   - fuzz: the parsers' fuzzers get half the lexer's time and run while it runs (see
+#     drivers/fuzz/run.sh for why that keeps the fuzzing meaningful).
+#   Every test still runs in every stage it ran in; the ctest names are unchanged.
 set -uo pipefail
 
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 out="${FURROW_CI_BUILD_DIR:-$src/build-ci}"
 jobs="${FURROW_CI_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 fuzz_seconds="${FURROW_FUZZ_SECONDS:-60}"
+fuzz_parser_seconds="${FURROW_FUZZ_PARSER_SECONDS:-$(( (fuzz_seconds + 1) / 2 ))}"
+native_flags="${FURROW_CI_NATIVE_FLAGS:--O2 -g1 -DNDEBUG}"
+sanitize_flags="${FURROW_CI_SANITIZE_FLAGS:--g1}"
 all_stages=(deps native sanitize cross-arm64 cross-armhf consumer fuzz)
 
 only=""
@@ -41,7 +63,7 @@ while [ $# -gt 0 ]; do
     --stages=*) only="${1#*=}" ;;
     --skip) shift; skip="$skip,${1:-}" ;;
     --skip=*) skip="$skip,${1#*=}" ;;
-    -h|--help) sed -n '2,29p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; exit 0 ;;
     *) echo "test.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -100,13 +122,16 @@ stage_deps() {
 }
 
 stage_native() {
-  configure_build native "$out/native" -DCMAKE_BUILD_TYPE=RelWithDebInfo || return 1
+  # -O2 as RelWithDebInfo, line tables only (-g1): see "Build time" above.
+  configure_build native "$out/native" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFURROW_TEST_PCH=ON \
+    "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$native_flags" || return 1
   run_ctest native "$out/native"
 }
 
 stage_sanitize() {
   # shellcheck disable=SC2054  # the comma is part of the sanitizer list
   local args=(-DCMAKE_BUILD_TYPE=Debug -DFURROW_SANITIZE=address,undefined
+              "-DCMAKE_CXX_FLAGS_DEBUG=$sanitize_flags" -DFURROW_TEST_PCH=ON
               -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)
   [ "$has_drivers" -eq 1 ] || args+=(-DFURROW_CORE_ONLY=ON)
   configure_build sanitize "$out/sanitize" "${args[@]}" || return 1
@@ -118,7 +143,8 @@ stage_sanitize() {
 # stage_cross ARCH: scripts/cross-build.sh (sysroot, toolchain, build), then ctest via qemu.
 stage_cross() {
   local arch="$1"
-  bash "$src/scripts/cross-build.sh" "$arch" --no-test --build-dir "$out/cross-$arch" || return 1
+  bash "$src/scripts/cross-build.sh" "$arch" --no-test --build-dir "$out/cross-$arch" -- -DFURROW_TEST_PCH=ON ||
+    return 1
   run_ctest "cross-$arch" "$out/cross-$arch"
 }
 stage_cross-arm64() { stage_cross arm64; }
@@ -136,7 +162,7 @@ stage_fuzz() {
     return 0
   fi
   FURROW_FUZZ_BUILD_DIR="$out/fuzz" FURROW_FUZZ_JOBS="$jobs" \
-    bash "$src/drivers/fuzz/run.sh" "$fuzz_seconds" || return 1
+    bash "$src/drivers/fuzz/run.sh" "$fuzz_seconds" "$fuzz_parser_seconds" || return 1
   echo "1 0" >"$out/counts/fuzz"
 }
 

@@ -1,10 +1,32 @@
 # Test suites: every tests/<suite>/test_*.cpp becomes one Catch2 executable and one ctest test
 # named <suite>.<name>. Suites whose code is not built (runtime, drivers) are skipped.
+#
+# FURROW_TEST_PCH (default OFF; scripts/test.sh turns it on): the test sources share one
+# precompiled header of Catch2 and the Eigen modules the core uses (built once, by
+# furrow_test_pch, with the tests' flags), instead of each parsing them again (about 2 s of CPU
+# per test source). It changes build time only: the header is force-included, the sources still
+# include what they use.
 find_package(Catch2 2.13 REQUIRED)
+option(FURROW_TEST_PCH "Precompiled header (Catch2 + Eigen) for the test sources" OFF)
 
 add_library(furrow_catch_main STATIC catch_main.cpp)
 target_link_libraries(furrow_catch_main PUBLIC Catch2::Catch2)
 furrow_target_options(furrow_catch_main)
+
+# The compile definitions every test executable gets (the PCH target needs the same ones).
+set(furrow_test_definitions
+  FURROW_SHARED_DATA_DIR="${FURROW_SHARED_DATA_DIR}"
+  FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(FURROW_TEST_PCH)
+  # An object library with an empty source that only builds the header, with the tests' flags.
+  set(pch_source ${CMAKE_CURRENT_BINARY_DIR}/furrow_test_pch.cpp)
+  file(CONFIGURE OUTPUT ${pch_source} CONTENT "// builds the tests' precompiled header\n")
+  add_library(furrow_test_pch OBJECT ${pch_source})
+  target_link_libraries(furrow_test_pch PRIVATE Catch2::Catch2 furrow::core)
+  target_compile_definitions(furrow_test_pch PRIVATE ${furrow_test_definitions})
+  furrow_target_options(furrow_test_pch)
+  target_precompile_headers(furrow_test_pch PRIVATE <catch2/catch.hpp> <Eigen/Core> <Eigen/Geometry>)
+endif()
 
 set(FURROW_TEST_SUITES core)
 if(FURROW_BUILD_RUNTIME)
@@ -31,10 +53,11 @@ foreach(suite ${FURROW_TEST_SUITES})
     elseif(suite STREQUAL "drivers")
       target_link_libraries(${exe} PRIVATE furrow::drivers)
     endif()
-    target_compile_definitions(${exe} PRIVATE
-      FURROW_SHARED_DATA_DIR="${FURROW_SHARED_DATA_DIR}"
-      FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    target_compile_definitions(${exe} PRIVATE ${furrow_test_definitions})
     furrow_target_options(${exe})
+    if(FURROW_TEST_PCH)
+      target_precompile_headers(${exe} REUSE_FROM furrow_test_pch)
+    endif()
     string(REPLACE "test_" "" short ${name})
     add_test(NAME ${suite}.${short} COMMAND ${exe})
     set_tests_properties(${suite}.${short} PROPERTIES LABELS ${suite} TIMEOUT 900)
