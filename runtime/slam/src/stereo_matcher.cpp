@@ -79,13 +79,14 @@ StereoMatches matchStereo(const OrbFeatures& left, const std::vector<cv::Mat>& l
     if (best_j < 0 || best > p.max_hamming) continue;
 
     // 3. Sub-pixel refinement by SAD on the keypoint's level.
-    const int level = kl.octave;
+    const int level = std::min(kl.octave, p.refine_level_max);
     const float s = scales[std::size_t(level)];
     const cv::Mat& L = left_pyramid[std::size_t(level)];
     const cv::Mat& R = right_pyramid[std::size_t(level)];
     const int xl = int(std::lround(kl.pt.x / s)), yl = int(std::lround(kl.pt.y / s));
     const int xr0 = int(std::lround(right.keypoints[std::size_t(best_j)].pt.x / s));
-    const int w = p.window_half, L5 = p.search_half;
+    const int w = p.window_half,
+              L5 = std::min(kMaxSearchHalf, p.search_half + int(std::ceil(scales[std::size_t(kl.octave)] / s)) - 1);
     std::array<int, 2 * kMaxSearchHalf + 1> costs;
     costs.fill(-1);
     int best_sad = std::numeric_limits<int>::max(), best_k = -1;
