@@ -29,6 +29,9 @@
 #   FURROW_FUZZ_PARSER_SECONDS  seconds for each parser fuzzer (default FURROW_FUZZ_SECONDS / 2)
 #   FURROW_CI_NATIVE_FLAGS    CMAKE_CXX_FLAGS_RELWITHDEBINFO of the native stage (default -O2 -g1 -DNDEBUG)
 #   FURROW_CI_SANITIZE_FLAGS  CMAKE_CXX_FLAGS_DEBUG of the sanitize stage (default -g1)
+#   FURROW_CI_SANITIZE_OPTIMIZED  tests (suite.name, ;-separated) built with -O1 in the sanitize
+#                             stage (default core.preintegration;core.preintegration_euroc)
+#   FURROW_CI_CROSS_FLAGS     CMAKE_CXX_FLAGS_RELEASE of the cross stages (default -O1 -DNDEBUG)
 #
 # Build time (CI must stay well under 40 minutes on 2 cores). Everything below is passed as
 # cache variables or arguments from this script; a user's own build keeps CMake's defaults.
@@ -42,6 +45,25 @@
 #     precompiled header (Catch2 + Eigen) per build instead of each test source parsing them.
 #   - fuzz: the parsers' fuzzers get half the lexer's time and run while it runs (see
 #     drivers/fuzz/run.sh for why that keeps the fuzzing meaningful).
+#   - sanitize: core.preintegration and core.preintegration_euroc (FURROW_TEST_OPTIMIZED in
+#     tests/CMakeLists.txt) are compiled with -O1 (still ASan+UBSan, asserts on): at -O0 they ran
+#     162 + 150 s (unoptimised Eigen under ASan), at -O1 12 + 13 s; their compile goes from 146 to
+#     about 172 CPU s (and they skip the PCH). Net about -260 CPU s. The other tests run in under
+#     2 s each at -O0 except the solver tests (73 s together), where -O1's +25 % compile cost
+#     (their sources are the heaviest) would eat the gain: left at -O0.
+#   - cross stages: -O1 -DNDEBUG instead of Release's -O3 (FURROW_CI_CROSS_FLAGS; a user's own
+#     scripts/cross-build.sh keeps Release). The test sources' compile time is ~70 % GCC
+#     template instantiation (-ftime-report on the solver tests), which no -O level changes:
+#     aarch64, test_solver.cpp, -O3 207 -> -O1 184 CPU s (-11 %). The tests under qemu
+#     take a few seconds either way.
+#   Not taken:
+#   - splitting tests/core/test_solver.cpp (the heaviest source: 126 s native, 255 s under
+#     ASan) by theme into 4 executables: the themes that test float and double (BA, dense
+#     comparison) each instantiate the whole solver for both scalars again, so the 4 sources
+#     took about 410 CPU s natively against 256 s for the one (same load); the build is CPU-bound on
+#     2 cores, not bound by that one source.
+#   - -DEIGEN_UNROLLING_LIMIT=0 (no change in compile time, and it changes the code tested);
+#     clang (65 s instead of ~200 s for test_solver.cpp, but CI tests the GCC build).
 #   Every test still runs in every stage it ran in; the ctest names are unchanged.
 set -uo pipefail
 
@@ -52,6 +74,8 @@ fuzz_seconds="${FURROW_FUZZ_SECONDS:-60}"
 fuzz_parser_seconds="${FURROW_FUZZ_PARSER_SECONDS:-$(( (fuzz_seconds + 1) / 2 ))}"
 native_flags="${FURROW_CI_NATIVE_FLAGS:--O2 -g1 -DNDEBUG}"
 sanitize_flags="${FURROW_CI_SANITIZE_FLAGS:--g1}"
+sanitize_optimized="${FURROW_CI_SANITIZE_OPTIMIZED-core.preintegration;core.preintegration_euroc}"
+cross_flags="${FURROW_CI_CROSS_FLAGS:--O1 -DNDEBUG}"
 all_stages=(deps native sanitize cross-arm64 cross-armhf consumer fuzz)
 
 only=""
@@ -132,6 +156,7 @@ stage_sanitize() {
   # shellcheck disable=SC2054  # the comma is part of the sanitizer list
   local args=(-DCMAKE_BUILD_TYPE=Debug -DFURROW_SANITIZE=address,undefined
               "-DCMAKE_CXX_FLAGS_DEBUG=$sanitize_flags" -DFURROW_TEST_PCH=ON
+              "-DFURROW_TEST_OPTIMIZED=$sanitize_optimized"
               -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)
   [ "$has_drivers" -eq 1 ] || args+=(-DFURROW_CORE_ONLY=ON)
   configure_build sanitize "$out/sanitize" "${args[@]}" || return 1
@@ -143,8 +168,9 @@ stage_sanitize() {
 # stage_cross ARCH: scripts/cross-build.sh (sysroot, toolchain, build), then ctest via qemu.
 stage_cross() {
   local arch="$1"
-  bash "$src/scripts/cross-build.sh" "$arch" --no-test --build-dir "$out/cross-$arch" -- -DFURROW_TEST_PCH=ON ||
-    return 1
+  # -O1 instead of Release's -O3 for these test builds: see "Build time" above.
+  bash "$src/scripts/cross-build.sh" "$arch" --no-test --build-dir "$out/cross-$arch" -- -DFURROW_TEST_PCH=ON \
+    "-DCMAKE_CXX_FLAGS_RELEASE=$cross_flags" || return 1
   run_ctest "cross-$arch" "$out/cross-$arch"
 }
 stage_cross-arm64() { stage_cross arm64; }

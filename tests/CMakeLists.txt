@@ -8,6 +8,13 @@
 # include what they use.
 find_package(Catch2 2.13 REQUIRED)
 option(FURROW_TEST_PCH "Precompiled header (Catch2 + Eigen) for the test sources" OFF)
+# FURROW_TEST_OPTIMIZED (default empty; scripts/test.sh sets it in its sanitize stage): ctest
+# names (suite.name) whose executables get FURROW_TEST_OPTIMIZED_FLAGS (default -O1) after the
+# build type's flags, e.g. the numerically heavy tests of a -O0 sanitizer build, which otherwise
+# spend minutes in unoptimised Eigen code. They do not use the precompiled header (built with
+# the other -O level).
+set(FURROW_TEST_OPTIMIZED "" CACHE STRING "Tests (suite.name) compiled with FURROW_TEST_OPTIMIZED_FLAGS")
+set(FURROW_TEST_OPTIMIZED_FLAGS "-O1" CACHE STRING "Extra compile flags of the FURROW_TEST_OPTIMIZED tests")
 
 add_library(furrow_catch_main STATIC catch_main.cpp)
 target_link_libraries(furrow_catch_main PUBLIC Catch2::Catch2)
@@ -55,10 +62,13 @@ foreach(suite ${FURROW_TEST_SUITES})
     endif()
     target_compile_definitions(${exe} PRIVATE ${furrow_test_definitions})
     furrow_target_options(${exe})
-    if(FURROW_TEST_PCH)
+    string(REPLACE "test_" "" short ${name})
+    if("${suite}.${short}" IN_LIST FURROW_TEST_OPTIMIZED)
+      separate_arguments(optimized_flags UNIX_COMMAND "${FURROW_TEST_OPTIMIZED_FLAGS}")
+      target_compile_options(${exe} PRIVATE ${optimized_flags})
+    elseif(FURROW_TEST_PCH)
       target_precompile_headers(${exe} REUSE_FROM furrow_test_pch)
     endif()
-    string(REPLACE "test_" "" short ${name})
     add_test(NAME ${suite}.${short} COMMAND ${exe})
     set_tests_properties(${suite}.${short} PROPERTIES LABELS ${suite} TIMEOUT 900)
   endforeach()
