@@ -222,6 +222,8 @@ RunResult runFurrow(const Scene& sc) {
   ends.reserve(64);
   const double t0 = cpuNow();
   solver::Problem<T> p;
+  p.reserveBlocks(4 * kKf + static_cast<int>(lm.size()));
+  p.reserveResiduals<residuals::StereoReprojection<T>>(static_cast<int>(sc.vis.size()));
   std::vector<solver::BlockId> ip(kKf), iv(kKf), ig(kKf), ia(kKf), il(lm.size());
   for (int k = 0; k < kKf; ++k) {
     ip[k] = p.addPose(&pose[k]);
@@ -448,11 +450,13 @@ void keepMin(RunResult& best, const RunResult& r, bool first) {
 
 int main(int argc, char** argv) {
   bool json = false;
+  bool furrow_only = false;  // profiling aid: skip the Ceres runs (no comparison printed)
   int reps = 5;
   std::vector<int> sizes{1000, 2000, 3000};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--json") json = true;
+    else if (a == "--furrow-only") furrow_only = true;
     else if (a == "--reps" && i + 1 < argc) reps = std::max(1, std::atoi(argv[++i]));
     else if (a == "--sizes" && i + 1 < argc) {
       sizes.clear();
@@ -463,7 +467,7 @@ int main(int argc, char** argv) {
         p = q == std::string::npos ? s.size() : q + 1;
       }
     } else {
-      std::fprintf(stderr, "usage: %s [--json] [--reps N] [--sizes 1000,2000,3000]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--json] [--reps N] [--sizes 1000,2000,3000] [--furrow-only]\n", argv[0]);
       return 2;
     }
   }
@@ -472,8 +476,18 @@ int main(int argc, char** argv) {
     RunResult f, cd, cs;
     for (int rep = 0; rep < reps; ++rep) {
       keepMin(f, runFurrow(sc), rep == 0);
+      if (furrow_only) continue;
       keepMin(cd, runCeres(sc, ceres::DENSE_SCHUR), rep == 0);
       keepMin(cs, runCeres(sc, ceres::SPARSE_SCHUR), rep == 0);
+    }
+    if (furrow_only) {
+      std::printf("landmarks %d: furrow iter %.3f ms, total %.3f ms (build %.3f), final cost %.10g\n", n, f.iter_s * 1e3,
+                  f.total_s * 1e3, f.build_s * 1e3, f.cost);
+      const auto& S = f.summary;
+      std::printf("  furrow phases [ms]: setup %.3f, linearise %.3f, Schur %.3f, Cholesky %.3f, back-sub %.3f, cost %.3f\n",
+                  S.time_setup_s * 1e3, S.time_linearize_s * 1e3, S.time_schur_s * 1e3, S.time_cholesky_s * 1e3,
+                  S.time_backsub_s * 1e3, S.time_cost_s * 1e3);
+      continue;
     }
     const RunResult& c = cd.total_s <= cs.total_s ? cd : cs;
     const char* c_name = cd.total_s <= cs.total_s ? "DENSE_SCHUR" : "SPARSE_SCHUR";

@@ -22,6 +22,12 @@
 /// (no re-evaluation). This is the update Ceres's LEVENBERG_MARQUARDT trust region uses with
 /// radius = 1/λ.
 ///
+/// After an accepted step, the next candidate is linearised at once into spare buffers (its
+/// cost comes with it); accepted, the buffers are swapped and no separate re-linearisation is
+/// needed. After a rejection, and at the last iteration, only the candidate's cost is evaluated.
+/// The landmark elimination accumulates into a compact dense block over the reduced columns
+/// coupled to landmarks, scattered once into S. Phase timers are thread CPU time.
+///
 /// No heap allocation happens inside the iteration loop: every buffer is sized at the start of
 /// `solve`. Single-threaded and in a fixed order, so the same problem gives bit-identical
 /// results.
@@ -36,9 +42,25 @@
 
 #include <Eigen/Cholesky>
 
+#if defined(__unix__) || defined(__APPLE__)
+#include <time.h>
+#endif
+
 #include "furrow/solver/problem.hpp"
 
 namespace furrow::solver {
+
+namespace detail {
+/// Thread CPU time [s] for the phase timers (preemption on a shared machine is not counted);
+/// steady wall time where the thread CPU clock is unavailable.
+inline double threadSeconds() {
+#if defined(CLOCK_THREAD_CPUTIME_ID)
+  timespec ts;
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) == 0) return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+#endif
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace detail
 
 /// Why a solve stopped. Success statuses first; failures keep the last good state.
 enum class Status : std::uint8_t {
@@ -88,6 +110,9 @@ struct Options {
   double max_diagonal = 1e32;    ///< D clamp (Ceres max_lm_diagonal)
   double min_gain_ratio = 1e-3;  ///< accept a step when ϱ > this (Ceres min_relative_decrease)
   int max_linear_failures = 5;   ///< consecutive non-PD damped systems before kLinearSolverFailure
+  /// Linearise a candidate right away after an accepted step (saves the cost pass when it is
+  /// accepted). The iterates are bit-identical either way; only the work differs.
+  bool speculative_linearization = true;
   const std::atomic<bool>* interrupt = nullptr;  ///< checked at the start of every iteration
 };
 
@@ -113,7 +138,7 @@ struct Summary {
   int excluded_residuals = 0;  ///< residuals that failed at the start and were left out
   int reduced_dim = 0;         ///< size of the dense Schur system
   int num_landmarks = 0;
-  // Per-phase wall time [s].
+  // Per-phase thread CPU time [s] (time_total_s: wall time of the whole solve).
   double time_linearize_s = 0;  ///< evaluate + whiten + robustify + accumulate H, g, V, W
   double time_schur_s = 0;      ///< damping + landmark elimination into S
   double time_cholesky_s = 0;   ///< in-place Cholesky of S and the reduced solve
@@ -145,6 +170,8 @@ class LevenbergMarquardt {
     using Clock = std::chrono::steady_clock;
     const auto t_start = Clock::now();
     auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+    auto cpuSince = [](double c0) { return detail::threadSeconds() - c0; };
+    const double c_start = detail::threadSeconds();
     Summary sum;
     sum.trace.reserve(static_cast<std::size_t>(std::max(0, opt_.max_iterations)));
 
@@ -165,21 +192,27 @@ class LevenbergMarquardt {
     H_.setZero(nr_, nr_);
     S_.setZero(nr_, nr_);
     g_.setZero(nr_), b_.setZero(nr_), Dr_.setZero(nr_), dr_.setZero(nr_);
-    V_.assign(9 * nl_, T(0)), gl_.assign(3 * nl_, T(0)), Dl_.assign(3 * nl_, T(0)), dl_.assign(3 * nl_, T(0));
-    Vinv_.assign(9 * nl_, T(0));
-    W_.assign(s.wsize, T(0));
+    // V, gl, W are zeroed by the first linearisation.
+    V_.resize(9 * nl_), gl_.resize(3 * nl_), Dl_.assign(3 * nl_, T(0)), dl_.assign(3 * nl_, T(0));
+    Vinv_.resize(9 * nl_);
+    W_.resize(s.wsize);
+    // Spare normal equations for the speculative linearisation of a candidate (see solve).
+    H2_.setZero(nr_, nr_), g2_.setZero(nr_);
+    V2_.assign(9 * nl_, T(0)), gl2_.assign(3 * nl_, T(0));
+    W2_.resize(s.wsize);
     int max_slots = 0;
     for (int l = 0; l < nl_; ++l) max_slots = std::max(max_slots, s.slot_begin[l + 1] - s.slot_begin[l]);
     Y_.assign(18 * max_slots, T(0));
+    prepareCompact(s);
     x_cand_ = p.x_;
     countFlops(s, sum);
-    sum.time_setup_s = since(t_start);
+    sum.time_setup_s = cpuSince(c_start);
 
     // ---- first linearisation --------------------------------------------------------------
     double F = 0;
-    auto t0 = Clock::now();
-    const bool lin_ok = linearize(p, p.x_.data(), F, true, &sum.excluded_residuals);
-    sum.time_linearize_s += since(t0);
+    double t0 = detail::threadSeconds();
+    const bool lin_ok = linearize(p, p.x_.data(), F, true, false, &sum.excluded_residuals);
+    sum.time_linearize_s += cpuSince(t0);
     sum.initial_cost = sum.final_cost = F;
     if (!lin_ok) return finish(p, sum, Status::kNonFinite, t_start);
     double gmax = gradientMaxNorm();
@@ -187,6 +220,12 @@ class LevenbergMarquardt {
 
     double lambda = opt_.initial_lambda, nu = 2.0;
     bool fresh = true;
+    // After an accepted step the next candidate is linearised right away (into the spare
+    // buffers) instead of only evaluating its cost: when it is accepted too, that is the
+    // linearisation the next iteration needs and the cost pass is saved. After a rejection,
+    // and at the last iteration (where the final point is not re-linearised), only the cost
+    // is evaluated.
+    bool speculate = opt_.speculative_linearization;
     int linear_failures = 0;
     for (;;) {
       if (opt_.interrupt && opt_.interrupt->load(std::memory_order_relaxed))
@@ -231,13 +270,24 @@ class LevenbergMarquardt {
       }
       const double predicted = 0.5 * (lambda * dDd - gd);
       // Candidate.
-      t0 = Clock::now();
+      t0 = detail::threadSeconds();
       p.plusImpl(p.x_.data(), dr_.data(), dl_.data(), x_cand_.data());
       double F_new = 0;
       bool cost_ok = true;
-      for (const auto& grp : p.groups_) cost_ok = cost_ok && grp->cost(x_cand_.data(), F_new);
-      F_new *= 0.5;
-      sum.time_cost_s += since(t0);
+      bool cand_lin = false;  // x_cand_ linearised into the current buffers, x's in the spare ones
+      if (speculate && sum.iterations < opt_.max_iterations) {
+        swapNormalEquations();
+        cand_lin = linearize(p, x_cand_.data(), F_new, false, sum.excluded_residuals == 0, nullptr);
+        sum.time_linearize_s += cpuSince(t0);
+        t0 = detail::threadSeconds();
+        // A failed linearisation: back to x's, and decide by the cost alone (as without it).
+        if (!cand_lin) swapNormalEquations(), F_new = 0;
+      }
+      if (!cand_lin) {
+        for (const auto& grp : p.groups_) cost_ok = cost_ok && grp->cost(x_cand_.data(), F_new);
+        F_new *= 0.5;
+      }
+      sum.time_cost_s += cpuSince(t0);
       rec.candidate_cost = cost_ok ? F_new : std::numeric_limits<double>::quiet_NaN();
       const double ratio = (cost_ok && std::isfinite(F_new) && predicted > 0) ? (F - F_new) / predicted
                                                                              : -std::numeric_limits<double>::infinity();
@@ -258,15 +308,21 @@ class LevenbergMarquardt {
         if (std::abs(dF) <= opt_.function_tolerance * F_old) return finish(p, sum, Status::kFunctionTolerance, t_start);
         // The final point is not re-linearised when no further iteration can run.
         if (sum.iterations >= opt_.max_iterations) return finish(p, sum, Status::kMaxIterations, t_start);
-        double F_lin = 0;
-        t0 = Clock::now();
-        const bool relin_ok = linearize(p, p.x_.data(), F_lin, false, nullptr);
-        sum.time_linearize_s += since(t0);
-        if (!relin_ok) return finish(p, sum, Status::kNonFinite, t_start);
+        speculate = opt_.speculative_linearization;
+        if (!cand_lin) {
+          double F_lin = 0;
+          t0 = detail::threadSeconds();
+          // Every W slot, V and gl has a first writer unless residuals were excluded.
+          const bool relin_ok = linearize(p, p.x_.data(), F_lin, false, sum.excluded_residuals == 0, nullptr);
+          sum.time_linearize_s += cpuSince(t0);
+          if (!relin_ok) return finish(p, sum, Status::kNonFinite, t_start);
+        }
         gmax = gradientMaxNorm();
         fresh = true;
         if (gmax <= opt_.gradient_tolerance) return finish(p, sum, Status::kGradientTolerance, t_start);
       } else {
+        if (cand_lin) swapNormalEquations();  // back to the linearisation at x
+        speculate = false;
         lambda *= nu, nu *= 2.0, fresh = false;
         record(sum, rec);
         if (lambda > opt_.max_lambda) return finish(p, sum, Status::kDampingLimit, t_start);
@@ -293,17 +349,28 @@ class LevenbergMarquardt {
     return s;
   }
 
-  bool linearize(Problem<T>& p, const T* x, double& F, bool first, int* excluded) {
+  /// O(1): exchanges the current and the spare normal equations (no allocation).
+  void swapNormalEquations() {
+    H_.swap(H2_);
+    g_.swap(g2_);
+    V_.swap(V2_);
+    gl_.swap(gl2_);
+    W_.swap(W2_);
+  }
+
+  bool linearize(Problem<T>& p, const T* x, double& F, bool first, bool assign, int* excluded) {
     H_.setZero();
     g_.setZero();
-    std::fill(V_.begin(), V_.end(), T(0));
-    std::fill(gl_.begin(), gl_.end(), T(0));
-    std::fill(W_.begin(), W_.end(), T(0));
+    if (!assign) {
+      std::fill(V_.begin(), V_.end(), T(0));
+      std::fill(gl_.begin(), gl_.end(), T(0));
+      std::fill(W_.begin(), W_.end(), T(0));
+    }
     detail::NormalEquations<T> ne{nr_, H_.data(), g_.data(), V_.data(), gl_.data(), W_.data()};
     double c = 0;
     int ex = 0;
     for (const auto& grp : p.groups_)
-      if (!grp->linearize(x, ne, c, first, ex)) return false;
+      if (!grp->linearize(x, ne, c, first, assign, ex)) return false;
     if (excluded) *excluded = ex;
     F = 0.5 * c;
     if (!std::isfinite(F) || !g_.allFinite() || !H_.diagonal().allFinite()) return false;
@@ -328,11 +395,40 @@ class LevenbergMarquardt {
       for (int k = 0; k < 3; ++k) Dl_[3 * l + k] = std::clamp(V_[9 * l + 4 * k], lo, hi);
   }
 
-  // S(ci, cj) -= Yi (di x 3) · Wj (3 x dj), ci < cj, upper triangle.
+  /// Compact numbering of the reduced columns coupled to a landmark (increasing with the
+  /// reduced column): the landmark elimination accumulates into the small dense Sc_ (for a
+  /// local BA the pose columns only), which stays in L1/L2, and is scattered into S once.
+  void prepareCompact(const detail::Structure& s) {
+    full_of_.assign(static_cast<std::size_t>(nr_), 0);
+    std::vector<int>& mark = full_of_;  // first pass: 1 where a slot's columns are
+    for (std::size_t i = 0; i < s.slot_col.size(); ++i)
+      for (int k = 0; k < s.slot_dim[i]; ++k) mark[s.slot_col[i] + k] = 1;
+    std::vector<int> cc(static_cast<std::size_t>(nr_), -1);
+    nc_ = 0;
+    for (int c = 0; c < nr_; ++c)
+      if (mark[c]) cc[c] = nc_++;
+    full_of_.assign(static_cast<std::size_t>(nc_), 0);
+    for (int c = 0; c < nr_; ++c)
+      if (cc[c] >= 0) full_of_[cc[c]] = c;
+    slot_cc_.resize(s.slot_col.size());
+    for (std::size_t i = 0; i < s.slot_col.size(); ++i) slot_cc_[i] = cc[s.slot_col[i]];
+    Sc_.setZero(nc_, nc_);
+  }
+
+  // Sc(ci.., cj..) += Yi (DI x 3) · Wj (3 x DJ), ci < cj (upper triangle).
   template <int DI, int DJ>
   void schurPair(int ci, int cj, const T* Yi, const T* Wj) {
-    Eigen::Map<Mat<T, DI, DJ>, 0, Eigen::OuterStride<>> Sb(S_.data() + ci + cj * nr_, Eigen::OuterStride<>(nr_));
-    Sb.noalias() -= Eigen::Map<const Mat<T, DI, 3>>(Yi) * Eigen::Map<const Mat<T, 3, DJ>>(Wj);
+    Eigen::Map<Mat<T, DI, DJ>, 0, Eigen::OuterStride<>> Sb(Sc_.data() + ci + cj * nc_, Eigen::OuterStride<>(nc_));
+    Sb.noalias() += Eigen::Map<const Mat<T, DI, 3>>(Yi) * Eigen::Map<const Mat<T, 3, DJ>>(Wj);
+  }
+  // Upper triangle of Sc(c.., c..) += Yi Wi (a diagonal block).
+  template <int D>
+  void schurDiag(int cc, const T* Yi, const T* Wi) {
+    const Eigen::Map<const Mat<T, D, 3>> Y(Yi);
+    const Eigen::Map<const Mat<T, 3, D>> Wm(Wi);
+    T* Sb = Sc_.data() + cc + cc * nc_;
+    for (int c = 0; c < D; ++c)
+      for (int r = 0; r <= c; ++r) Sb[r + c * nc_] += Y.row(r).dot(Wm.col(c));
   }
   void schurPairDyn(int di, int dj, int ci, int cj, const T* Yi, const T* Wj) {
     if (di == 6) {
@@ -356,17 +452,17 @@ class LevenbergMarquardt {
 
   /// Builds and solves the damped Schur system; false when it is not positive definite.
   bool solveDamped(T lambda, const detail::Structure& s, Summary& sum) {
-    using Clock = std::chrono::steady_clock;
-    auto t0 = Clock::now();
+    double t0 = detail::threadSeconds();
     S_ = H_;  // same size: no allocation
     for (int i = 0; i < nr_; ++i) S_(i, i) += lambda * Dr_[i];
     b_ = -g_;
+    Sc_.setZero();
     for (int l = 0; l < nl_; ++l) {
       Mat3<T> Vd = Eigen::Map<const Mat3<T>>(V_.data() + 9 * l);
       for (int k = 0; k < 3; ++k) Vd(k, k) += lambda * Dl_[3 * l + k];
       const Eigen::LLT<Mat3<T>> llt(Vd);
       if (llt.info() != Eigen::Success) {
-        sum.time_schur_s += std::chrono::duration<double>(Clock::now() - t0).count();
+        sum.time_schur_s += detail::threadSeconds() - t0;
         return false;
       }
       Eigen::Map<Mat3<T>> Vinv(Vinv_.data() + 9 * l);
@@ -380,26 +476,34 @@ class LevenbergMarquardt {
       }
       for (int i = s0; i < s1; ++i) {
         const T* Yi = Y_.data() + 18 * (i - s0);
-        for (int j = i; j < s1; ++j)
-          schurPairDyn(s.slot_dim[i], s.slot_dim[j], s.slot_col[i], s.slot_col[j], Yi, W_.data() + s.slot_woff[j]);
+        const int di = s.slot_dim[i], ci = slot_cc_[i];
+        if (di == 6) schurDiag<6>(ci, Yi, W_.data() + s.slot_woff[i]);
+        else schurDiag<3>(ci, Yi, W_.data() + s.slot_woff[i]);
+        for (int j = i + 1; j < s1; ++j) schurPairDyn(di, s.slot_dim[j], ci, slot_cc_[j], Yi, W_.data() + s.slot_woff[j]);
       }
     }
+    // S -= Sc (upper triangles; the compact order is the reduced order).
+    for (int j = 0; j < nc_; ++j) {
+      T* Sj = S_.data() + std::size_t(full_of_[j]) * nr_;
+      const T* Scj = Sc_.data() + std::size_t(j) * nc_;
+      for (int i = 0; i <= j; ++i) Sj[full_of_[i]] -= Scj[i];
+    }
     ++sum.schur_builds;
-    auto t1 = Clock::now();
-    sum.time_schur_s += std::chrono::duration<double>(t1 - t0).count();
+    const double t1 = detail::threadSeconds();
+    sum.time_schur_s += t1 - t0;
     if (nr_ > 0) {
       Eigen::Ref<MatrixX> Sref(S_);
       Eigen::LLT<Eigen::Ref<MatrixX>, Eigen::Upper> chol(Sref);
       if (chol.info() != Eigen::Success) {
-        sum.time_cholesky_s += std::chrono::duration<double>(Clock::now() - t1).count();
+        sum.time_cholesky_s += detail::threadSeconds() - t1;
         return false;
       }
       dr_ = b_;
       chol.solveInPlace(dr_);
       if (!dr_.allFinite()) return false;
     }
-    auto t2 = Clock::now();
-    sum.time_cholesky_s += std::chrono::duration<double>(t2 - t1).count();
+    const double t2 = detail::threadSeconds();
+    sum.time_cholesky_s += t2 - t1;
     for (int l = 0; l < nl_; ++l) {
       Vec3<T> r = -Eigen::Map<const Vec3<T>>(gl_.data() + 3 * l);
       for (int i = s.slot_begin[l]; i < s.slot_begin[l + 1]; ++i) {
@@ -408,7 +512,7 @@ class LevenbergMarquardt {
       }
       Eigen::Map<Vec3<T>>(dl_.data() + 3 * l) = Eigen::Map<const Mat3<T>>(Vinv_.data() + 9 * l) * r;
     }
-    sum.time_backsub_s += std::chrono::duration<double>(Clock::now() - t2).count();
+    sum.time_backsub_s += detail::threadSeconds() - t2;
     return true;
   }
 
@@ -429,10 +533,14 @@ class LevenbergMarquardt {
   }
 
   Options opt_;
-  int nr_ = 0, nl_ = 0;
-  MatrixX H_, S_;
+  int nr_ = 0, nl_ = 0, nc_ = 0;
+  MatrixX H_, S_, Sc_;
+  std::vector<int> full_of_, slot_cc_;
   VectorX g_, b_, Dr_, dr_;
   std::vector<T> V_, gl_, Dl_, dl_, Vinv_, W_, Y_, x_cand_;
+  MatrixX H2_;  ///< spare normal equations (speculative linearisation)
+  VectorX g2_;
+  std::vector<T> V2_, gl2_, W2_;
 };
 
 /// Convenience: solve with the given options.

@@ -91,12 +91,24 @@ struct Structure {
   int wsize = 0;
   int nr = 0;
   int nl = 0;
+  /// Scratch of `prepare`: which W slots / landmarks already have a writer (in linearisation
+  /// order), so that the first writer assigns instead of adding and W, V, gl need no zeroing.
+  std::vector<unsigned char> w_written, l_written;
   int findSlot(int lm, int block) const {
     for (int s = slot_begin[lm]; s < slot_begin[lm + 1]; ++s)
       if (slot_block[s] == block) return slot_woff[s];
     return -1;
   }
 };
+
+/// Upper triangle of H(c.., c..) += Jᵀ J (the lower triangle of the diagonal blocks of H is
+/// never read: S copies H and is factored from its upper triangle).
+template <typename T, typename JA>
+inline void addGramUpper(T* H, int ld, const JA& Ja) {
+  constexpr int D = JA::ColsAtCompileTime;
+  for (int c = 0; c < D; ++c)
+    for (int r = 0; r <= c; ++r) H[r + c * ld] += Ja.col(r).dot(Ja.col(c));
+}
 
 template <typename T>
 class GroupBase {
@@ -115,11 +127,18 @@ class GroupBase {
   /// (landmark, block) pairs of the active residuals touching a landmark and a free block.
   virtual void collectLinks(const Structure& s, std::vector<std::pair<int, int>>& links) const = 0;
   /// Resolves the per-entry offsets from the structure; clears the per-solve exclusions.
-  virtual void prepare(const Structure& s) = 0;
+  /// Marks, per entry, whether it is the first (in linearisation order) to write its
+  /// landmark's V, gl and its W slots (s.w_written / s.l_written are updated).
+  virtual void prepare(Structure& s) = 0;
+  /// Pre-allocates room for n residuals.
+  virtual void reserve(int n) = 0;
   /// Evaluates, whitens, robustifies and accumulates every active residual at x. Adds Σρ to
   /// cost. With `first`, residuals that fail (false or non-finite) are excluded from this solve
-  /// and counted in `excluded`; otherwise a failure returns false.
-  virtual bool linearize(const T* x, NormalEquations<T>& ne, double& cost, bool first, int& excluded) = 0;
+  /// and counted in `excluded`; otherwise a failure returns false. With `assign`, the first
+  /// writer of each landmark's V, gl and of each W slot assigns (they need no zeroing; valid
+  /// only when no residual is excluded), otherwise everything is added to zeroed storage.
+  virtual bool linearize(const T* x, NormalEquations<T>& ne, double& cost, bool first, bool assign,
+                         int& excluded) = 0;
   /// Adds Σρ over the active, not excluded residuals at x; false if one fails or is non-finite.
   virtual bool cost(const T* x, double& cost) const = 0;
   /// Whitened squared norm ‖L r‖² of entry i at x; false if it cannot be evaluated.
@@ -159,25 +178,36 @@ class Group final : public GroupBase<T> {
   using typename GroupBase<T>::VectorX;
   using typename GroupBase<T>::MatrixX;
 
+  /// One residual. The square-root information is interned (`li` indexes Ls_; consecutive
+  /// residuals with the same L share one copy), which keeps the entries small and contiguous.
   struct Entry {
     C cost;
-    SqrtInfo L;
     Loss<T> loss;
     std::array<int, N> block{};
     std::array<int, N> amb{};
     std::array<int, N> col{};
     std::array<int, N> woff{};
+    int li = 0;
     int lm = -1;
     bool active = true;
     bool removed = false;
     bool excluded = false;
+    bool first_l = false;               ///< first writer of its landmark's V and gl
+    std::array<bool, N> first_w{};      ///< first writer of W slot woff[k]
   };
 
   int add(C&& c, const std::array<int, N>& blocks, const SqrtInfo& L, const Loss<T>& loss) {
-    entries_.push_back(Entry{std::move(c), L, loss, blocks, {}, {}, {}, -1, true, false, false});
+    if (Ls_.empty() || !(Ls_.back().array() == L.array()).all()) {
+      Ls_.push_back(L);
+      // Diagonal L: whitening is a row scaling (exact zeros off the diagonal, so the same result).
+      Ldiag_.push_back((L.array() * (T(1) - Mat<T, R, R>::Identity().array()) == T(0)).all());
+    }
+    entries_.push_back(Entry{std::move(c), loss, blocks, {}, {}, {}, static_cast<int>(Ls_.size()) - 1});
     return static_cast<int>(entries_.size()) - 1;
   }
   const Entry& entry(int i) const { return entries_[i]; }
+  const SqrtInfo& sqrtInfo(int i) const { return Ls_[entries_[i].li]; }
+  void reserve(int n) override { entries_.reserve(static_cast<std::size_t>(n)); }
 
   int size() const override { return static_cast<int>(entries_.size()); }
   int residualDim() const override { return R; }
@@ -211,7 +241,7 @@ class Group final : public GroupBase<T> {
     }
   }
 
-  void prepare(const Structure& s) override {
+  void prepare(Structure& s) override {
     for (auto& e : entries_) {
       e.excluded = false;
       e.lm = -1;
@@ -221,12 +251,22 @@ class Group final : public GroupBase<T> {
         if (e.col[k] == kLandmarkCol) e.lm = s.landmark[e.block[k]];
       }
       for (int k = 0; k < N; ++k) e.woff[k] = (e.lm >= 0 && e.col[k] >= 0) ? s.findSlot(e.lm, e.block[k]) : -1;
+      e.first_l = false;
+      e.first_w.fill(false);
+      if (!e.active || e.lm < 0) continue;
+      if (!s.l_written[e.lm]) e.first_l = true, s.l_written[e.lm] = 1;
+      for (int k = 0; k < N; ++k) {
+        if (e.woff[k] < 0) continue;
+        const int w = e.woff[k] / 3;  // W offsets are multiples of 3 (3 x dim blocks)
+        if (!s.w_written[w]) e.first_w[k] = true, s.w_written[w] = 1;
+      }
     }
   }
 
-  bool linearize(const T* x, NormalEquations<T>& ne, double& cost, bool first, int& excluded) override {
+  bool linearize(const T* x, NormalEquations<T>& ne, double& cost, bool first, bool assign, int& excluded) override {
     Residual r;
     Jacobian J;
+    double sum = 0;  // summed per group as in cost(), so both give bit-identical costs
     for (auto& e : entries_) {
       if (!e.active || e.excluded) continue;
       const T* p[N];
@@ -250,32 +290,61 @@ class Group final : public GroupBase<T> {
       } else if (!ok) {
         return false;
       }
-      const Residual rw = e.L * r;
-      staticFor<0, N>([&](auto K) {
-        if (e.col[K] != kFixedCol) {
-          auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
-          Jk = (e.L * Jk).eval();
-        }
-      });
+      const SqrtInfo& L = Ls_[e.li];
+      const bool diag = Ldiag_[e.li];
+      Residual rw;
+      if (diag) rw = L.diagonal().cwiseProduct(r);
+      else rw.noalias() = L * r;
       const T s = rw.squaredNorm();
       Residual rc = rw;
+      // Row scaling of J when whitening and robust correction are both plain scalings.
+      T jscale = T(1);
+      bool plain = true;
       if (e.loss.type() == LossType::kTrivial) {
-        cost += double(s);
+        sum += double(s);
       } else {
         T rho[3];
         e.loss.evaluate(s, rho);
-        cost += double(rho[0]);
+        sum += double(rho[0]);
         const Corrector<T> corr(s, rho);
-        staticFor<0, N>([&](auto K) {
-          if (e.col[K] != kFixedCol) {
-            auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
-            corr.correctJacobian(rw, Jk);
-          }
-        });
-        corr.correctResidual(rc);
+        if (corr.isPlainScaling()) {
+          jscale = corr.jacobianScaling();
+          rc *= corr.residualScaling();
+        } else {
+          plain = false;
+          staticFor<0, N>([&](auto K) {
+            if (e.col[K] != kFixedCol) {
+              auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
+              if (diag) Jk = L.diagonal().asDiagonal() * Jk;
+              else Jk = (L * Jk).eval();
+              corr.correctJacobian(rw, Jk);
+            }
+          });
+          corr.correctResidual(rc);
+        }
       }
-      accumulate(e, J, rc, ne);
+      if (plain) {
+        if (diag) {
+          const Residual d = jscale * L.diagonal();
+          staticFor<0, N>([&](auto K) {
+            if (e.col[K] != kFixedCol) {
+              auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
+              Jk = d.asDiagonal() * Jk;
+            }
+          });
+        } else {
+          staticFor<0, N>([&](auto K) {
+            if (e.col[K] != kFixedCol) {
+              auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
+              Jk = (L * Jk).eval();
+              if (jscale != T(1)) Jk *= jscale;
+            }
+          });
+        }
+      }
+      accumulate(e, J, rc, ne, assign);
     }
+    cost += sum;
     return true;
   }
 
@@ -287,7 +356,11 @@ class Group final : public GroupBase<T> {
       const T* p[N];
       for (int k = 0; k < N; ++k) p[k] = x + e.amb[k];
       if (!e.cost.evaluate(p, r.data(), nullptr)) return false;
-      const T s = (e.L * r).squaredNorm();
+      const SqrtInfo& L = Ls_[e.li];
+      Residual rw;  // as in linearize
+      if (Ldiag_[e.li]) rw = L.diagonal().cwiseProduct(r);
+      else rw.noalias() = L * r;
+      const T s = rw.squaredNorm();
       sum += double(e.loss.type() == LossType::kTrivial ? s : e.loss.value(s));
     }
     if (!std::isfinite(sum)) return false;
@@ -301,7 +374,7 @@ class Group final : public GroupBase<T> {
     for (int k = 0; k < N; ++k) p[k] = x + e.amb[k];
     Residual r;
     if (!e.cost.evaluate(p, r.data(), nullptr)) return false;
-    out = (e.L * r).squaredNorm();
+    out = (Ls_[e.li] * r).squaredNorm();
     return std::isfinite(double(out));
   }
 
@@ -320,7 +393,8 @@ class Group final : public GroupBase<T> {
         jp[k] = e.col[k] == kFixedCol ? nullptr : J.data() + R * kOff[k];
       }
       if (!e.cost.evaluate(p, r.data(), jp)) return false;
-      const Residual rw = e.L * r;
+      const SqrtInfo& L = Ls_[e.li];
+      const Residual rw = L * r;
       const T sq = rw.squaredNorm();
       T rho[3];
       e.loss.evaluate(sq, rho);
@@ -332,7 +406,7 @@ class Group final : public GroupBase<T> {
       if (Jout) {
         staticFor<0, N>([&](auto K) {
           if (e.col[K] == kFixedCol) return;
-          Mat<T, R, kTan[K]> Jk = e.L * J.template middleCols<kTan[K]>(kOff[K]);
+          Mat<T, R, kTan[K]> Jk = L * J.template middleCols<kTan[K]>(kOff[K]);
           corr.correctJacobian(rw, Jk);
           const int c = e.col[K] == kLandmarkCol ? s.nr + 3 * e.lm : e.col[K];
           Jout->template block<R, kTan[K]>(row, c) += Jk;
@@ -344,38 +418,55 @@ class Group final : public GroupBase<T> {
   }
 
  private:
-  // H, g, V, gl, W += the contributions of one corrected residual.
-  static void accumulate(const Entry& e, const Jacobian& J, const Residual& r, NormalEquations<T>& ne) {
+  // H, g, V, gl, W += the contributions of one corrected residual (with `assign`, the first
+  // writer of V, gl and of a W slot stores instead of adding).
+  static void accumulate(const Entry& e, const Jacobian& J, const Residual& r, NormalEquations<T>& ne, bool assign) {
     const int nr = ne.nr;
+    bool set_l = assign && e.first_l;
     staticFor<0, N>([&](auto A) {
-      constexpr int a = A;
+      constexpr int a = decltype(A)::value;
       constexpr int da = kTan[a];
       const int ca = e.col[a];
       if (ca == kFixedCol) return;
       const auto Ja = J.template middleCols<da>(kOff[a]);
       if (ca == kLandmarkCol) {
-        if constexpr (da == 3) Eigen::Map<Vec3<T>>(ne.gl + 3 * e.lm).noalias() += Ja.transpose() * r;
+        if constexpr (da == 3) {
+          Eigen::Map<Vec3<T>> gl(ne.gl + 3 * e.lm);
+          if (set_l) gl.noalias() = Ja.transpose() * r;
+          else gl.noalias() += Ja.transpose() * r;
+        }
       } else {
         Eigen::Map<Mat<T, da, 1>>(ne.g + ca).noalias() += Ja.transpose() * r;
       }
       staticFor<a, N>([&](auto B) {
-        constexpr int b = B;
+        constexpr int b = decltype(B)::value;
         constexpr int db = kTan[b];
         const int cb = e.col[b];
         if (cb == kFixedCol) return;
         const auto Jb = J.template middleCols<db>(kOff[b]);
         if constexpr (a == b) {
           if (ca == kLandmarkCol) {
-            if constexpr (da == 3) Eigen::Map<Mat3<T>>(ne.V + 9 * e.lm).noalias() += Ja.transpose() * Ja;
+            if constexpr (da == 3) {
+              Eigen::Map<Mat3<T>> V(ne.V + 9 * e.lm);
+              if (set_l) V.noalias() = Ja.transpose() * Ja;
+              else V.noalias() += Ja.transpose() * Ja;
+            }
           } else {
-            Eigen::Map<Mat<T, da, da>, 0, Eigen::OuterStride<>> Hb(ne.H + ca + ca * nr, Eigen::OuterStride<>(nr));
-            Hb.noalias() += Ja.transpose() * Ja;
+            addGramUpper(ne.H + ca + ca * nr, nr, Ja);
           }
         } else {
           if (ca == kLandmarkCol) {
-            if constexpr (da == 3) Eigen::Map<Mat<T, 3, db>>(ne.W + e.woff[b]).noalias() += Ja.transpose() * Jb;
+            if constexpr (da == 3) {
+              Eigen::Map<Mat<T, 3, db>> W(ne.W + e.woff[b]);
+              if (assign && e.first_w[b]) W.noalias() = Ja.transpose() * Jb;
+              else W.noalias() += Ja.transpose() * Jb;
+            }
           } else if (cb == kLandmarkCol) {
-            if constexpr (db == 3) Eigen::Map<Mat<T, 3, da>>(ne.W + e.woff[a]).noalias() += Jb.transpose() * Ja;
+            if constexpr (db == 3) {
+              Eigen::Map<Mat<T, 3, da>> W(ne.W + e.woff[a]);
+              if (assign && e.first_w[a]) W.noalias() = Jb.transpose() * Ja;
+              else W.noalias() += Jb.transpose() * Ja;
+            }
           } else if (ca < cb) {
             Eigen::Map<Mat<T, da, db>, 0, Eigen::OuterStride<>> Hb(ne.H + ca + cb * nr, Eigen::OuterStride<>(nr));
             Hb.noalias() += Ja.transpose() * Jb;
@@ -388,6 +479,8 @@ class Group final : public GroupBase<T> {
     });
   }
 
+  std::vector<SqrtInfo> Ls_;              ///< interned square-root informations
+  std::vector<unsigned char> Ldiag_;      ///< Ls_[i] is diagonal
   std::vector<Entry> entries_;
 };
 
@@ -456,6 +549,18 @@ class Problem {
     const int g = groupIndex<C>();
     auto* grp = static_cast<detail::Group<T, C>*>(groups_[g].get());
     return ResidualId{g, grp->add(std::move(c), blocks, sqrt_info, loss)};
+  }
+
+  /// Pre-allocates room for n more parameter blocks (optional; makes building cheaper).
+  void reserveBlocks(int n) {
+    blocks_.reserve(blocks_.size() + static_cast<std::size_t>(std::max(0, n)));
+    user_to_block_.reserve(user_to_block_.size() + static_cast<std::size_t>(std::max(0, n)));
+  }
+  /// Pre-allocates room for n more residuals of functor type C (optional).
+  template <CostFunctor C>
+  void reserveResiduals(int n) {
+    auto* grp = groups_[groupIndex<C>()].get();
+    grp->reserve(grp->size() + std::max(0, n));
   }
 
   int numGroups() const { return static_cast<int>(groups_.size()); }
@@ -673,6 +778,8 @@ class Problem {
       s.wsize += 3 * s.slot_dim[k];
     }
     for (int l = 0; l < s.nl; ++l) s.slot_begin[l + 1] += s.slot_begin[l];
+    s.w_written.assign(static_cast<std::size_t>(s.wsize / 3), 0);
+    s.l_written.assign(static_cast<std::size_t>(s.nl), 0);
     for (const auto& g : groups_) g->prepare(s);
     dirty_ = false;
   }
