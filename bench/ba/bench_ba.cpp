@@ -26,7 +26,8 @@
 // only where the D clamp is active and furrow does not scale columns; with it both solve the
 // same damped systems. Landmarks are Ceres's elimination group 0.
 //
-// Usage: furrow-bench-ba [--json] [--reps N] [--sizes 1000,2000,3000]
+// Usage: furrow-bench-ba [--json] [--reps N] [--sizes 1000,2000,3000] [--furrow-only]
+// (--furrow-only: skip the Ceres runs, for profiling furrow alone)
 //
 // Timing: thread CPU time (CLOCK_THREAD_CPUTIME_ID; the benchmark is single-threaded and the
 // machine may be shared, where wall time would mostly measure preemption), the minimum over N
