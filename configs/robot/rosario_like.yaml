@@ -1,0 +1,33 @@
+# furrow-run robot configuration: a Rosario-like rig (stereo 672x376 at 15 Hz, IMU ~142 Hz,
+# DGPS receiver at 5 Hz), the rig furrow-sim's rosario_like scenarios generate.
+# Keys and units: runtime/live/include/furrow/live/robot_config.hpp (every key validated).
+# HIL:  furrow-run --config configs/robot/rosario_like.yaml --hil SEQUENCE_DIR --duration 30
+name: rosario_like
+mode: tight
+rig: ../rosario.yaml            # live devices only; --hil uses SEQUENCE_DIR/furrow.yaml
+gnss.device: /dev/gnss0
+gnss.baud: 115200
+gnss.rate_hz: 5
+gnss.latency_ms: 50
+imu.i2c: /dev/i2c-1
+imu.address: 104                # 0x68
+imu.gpio: gpiochip0:17
+imu.rate_hz: 143                # 1 kHz / 7
+imu.gyro_dps: 500
+imu.accel_g: 4
+camera.left: /dev/video0
+camera.right: /dev/video1
+camera.width: 672
+camera.height: 376
+camera.fps: 15
+queue.imu: 2000                 # 14 s of IMU
+queue.gnss: 64
+queue.stereo: 4
+publish.nmea: pty               # a pseudo-terminal; its slave path is written to OUT/nmea_pty
+publish.nmea_talker: GP
+publish.geoid_sep_m: 15.0
+publish.udp_address: 127.0.0.1
+publish.udp_port: 5600
+publish.health_period_s: 1.0
+hil.gnss_latency_ms: 50
+hil.start_delay_s: 0.5

@@ -1,0 +1,70 @@
+#pragma once
+/// @file
+/// The live runtime behind `furrow-run`: one reader thread per device (GNSS serial → receiver,
+/// MPU-9250 FIFO, stereo camera) pushing into a `BoundedQueue` each, and one SLAM thread that
+/// feeds `slam::System` in time order (IMU samples as they come; GNSS fixes stamped on the
+/// monotonic clock from their UTC time; a stereo pair only once the IMU data covers its time)
+/// and publishes every pose: NMEA 0183 (GGA/RMC/HDT) to a pty, device or file, JSON lines over
+/// UDP, trajectory.tum; plus a health line every `publish.health_period_s`.
+///
+/// HIL mode (`RunOptions::hil_dir`) plays a generated sequence through the real drivers
+/// (see hil.hpp); live mode opens the configured devices (serial GNSS, I2C + GPIO MPU-9250,
+/// V4L2 cameras; rectified rigs only).
+///
+/// Outputs in `out` (created): trajectory.tum (T_W_B per published frame, flushed per line),
+/// published.nmea (every NMEA sentence published), health.jsonl (health lines, then a
+/// "summary" line), run.jsonl (the SLAM's log), nmea_pty (slave path when publish.nmea is "pty").
+#include <atomic>
+#include <filesystem>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "furrow/drivers/imu/mpu9250.hpp"
+#include "furrow/slam/config.hpp"
+#include "furrow/slam/system.hpp"
+
+#include "furrow/live/bounded_queue.hpp"
+#include "furrow/live/robot_config.hpp"
+#include "furrow/live/udp_publisher.hpp"
+
+namespace furrow::live {
+
+struct RunOptions {
+  RobotConfig robot;
+  std::optional<std::filesystem::path> hil_dir;  ///< play this sequence instead of opening devices
+  double duration_s = 0.0;          ///< stop after this much time [s] (0: until the end / a signal)
+  std::filesystem::path out;        ///< output folder
+  const std::atomic<bool>* stop = nullptr;  ///< set by a signal handler: shut down cleanly
+  bool verbose = false;             ///< health lines on stderr too
+  /// HIL: the rig changed before the SLAM starts (tests relax alignment thresholds).
+  std::function<void(slam::RigConfig&)> rig_tweak;
+};
+
+struct RunReport {
+  std::uint64_t imu_samples = 0, gnss_fixes = 0, stereo_frames = 0;  ///< fed to the SLAM
+  std::uint64_t frames_without_imu = 0;   ///< stereo pairs dropped: IMU never covered them
+  std::uint64_t poses_published = 0;      ///< frames with a pose (trajectory.tum lines)
+  std::uint64_t geo_poses = 0;            ///< poses published with a position (NMEA quality > 0)
+  std::uint64_t nmea_sentences = 0;
+  std::uint64_t udp_sent = 0, udp_failed = 0;
+  QueueStats imu_queue, gnss_queue, stereo_queue;
+  Percentiles latency_ms;                 ///< exposure → publication over the whole run [ms]
+  drivers::imu::Mpu9250Stats imu_driver;
+  std::uint64_t gnss_epochs = 0, gnss_checksum_failures = 0;
+  std::uint64_t hil_gnss_epochs_written = 0;
+  bool stopped_by_signal = false;
+  bool clean_shutdown = false;            ///< every thread joined, outputs flushed and closed
+  double wall_s = 0.0;
+  std::string nmea_pty;                   ///< the pty slave path published to, if any
+  slam::System::Stats slam;
+};
+
+/// Runs until the duration, the end of the HIL sequence or `stop`. Throws furrow::InvalidInput
+/// for a bad configuration and furrow::Error when a device or output cannot be opened.
+RunReport runLive(const RunOptions& options);
+
+/// One JSON line of a report (the "summary" line of health.jsonl).
+std::string reportJson(const RunReport& r);
+
+}  // namespace furrow::live

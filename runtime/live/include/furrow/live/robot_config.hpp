@@ -1,0 +1,88 @@
+#pragma once
+/// @file
+/// The robot configuration of `furrow-run` (configs/robot/NAME.yaml): which devices to open,
+/// the SLAM mode and rig, queue capacities, what to publish where. A flat YAML mapping of dotted
+/// keys; every key is validated (type, plausible range with its unit), unknown keys are refused,
+/// and errors name the file, the line and the key (furrow::InvalidInput).
+///
+/// | key | default | meaning |
+/// |---|---|---|
+/// | `name` | file stem | robot name (logs) |
+/// | `mode` | tight | vi \| loose \| tight (`furrow-slam --mode`) |
+/// | `rig` | — | SLAM rig YAML, relative to this file (live mode; `--hil` uses the sequence's furrow.yaml) |
+/// | `gnss.device` | /dev/gnss0 | serial device of the receiver |
+/// | `gnss.baud` | 115200 | [bit/s] |
+/// | `gnss.rate_hz` | 5 | nominal epoch rate [Hz] (health) |
+/// | `gnss.latency_ms` | 50 | least delay from measurement to the first byte of an epoch [ms] |
+/// | `imu.i2c` | /dev/i2c-1 | I2C adapter of the MPU-9250 |
+/// | `imu.address` | 104 (0x68) | 7-bit I2C address (104 or 105) |
+/// | `imu.gpio` | gpiochip0:17 | data-ready line "chip:offset" |
+/// | `imu.rate_hz` | 200 | output data rate [Hz] (4..1000) |
+/// | `imu.gyro_dps` | 500 | full scale 250 \| 500 \| 1000 \| 2000 [deg/s] |
+/// | `imu.accel_g` | 4 | full scale 2 \| 4 \| 8 \| 16 [g] |
+/// | `camera.left`, `camera.right` | /dev/video0, "" | V4L2 devices (right empty with `camera.sbs`) |
+/// | `camera.sbs` | false | one side-by-side device (ZED) |
+/// | `camera.width`, `camera.height` | 1280, 720 | per eye [px] |
+/// | `camera.fps` | 15 | [Hz] |
+/// | `queue.imu`, `queue.gnss`, `queue.stereo` | 2000, 64, 4 | reader → SLAM queue capacities [items] (drop-oldest) |
+/// | `publish.nmea` | "" | "" none, "pty" a new pseudo-terminal (its slave path in OUT/nmea_pty), or a device / file path |
+/// | `publish.nmea_talker` | GP | talker id of the sentences |
+/// | `publish.geoid_sep_m` | 0 | geoid separation written in GGA [m] |
+/// | `publish.udp_address` | 127.0.0.1 | JSON lines destination (numeric IPv4) |
+/// | `publish.udp_port` | 0 | destination port (0: no UDP) |
+/// | `publish.health_period_s` | 1 | health line period [s] |
+/// | `hil.gnss_latency_ms` | 50 | HIL: delay the pty player adds between an epoch's time and its bytes [ms] |
+/// | `hil.start_delay_s` | 0.5 | HIL: monotonic time between start and the sequence's first sample [s] |
+#include <filesystem>
+#include <optional>
+#include <string>
+
+namespace furrow::live {
+
+struct RobotConfig {
+  std::filesystem::path source;  ///< the file this was read from
+  std::string name;
+  std::string mode = "tight";
+  std::optional<std::filesystem::path> rig;  ///< absolute or relative to the working directory
+
+  struct Gnss {
+    std::string device = "/dev/gnss0";
+    int baud = 115200;
+    double rate_hz = 5.0;
+    double latency_ms = 50.0;
+  } gnss;
+  struct Imu {
+    std::string i2c = "/dev/i2c-1";
+    int address = 0x68;
+    std::string gpio = "gpiochip0:17";
+    double rate_hz = 200.0;
+    int gyro_dps = 500;
+    int accel_g = 4;
+  } imu;
+  struct Camera {
+    std::string left = "/dev/video0", right;
+    bool sbs = false;
+    int width = 1280, height = 720;
+    double fps = 15.0;
+  } camera;
+  struct Queues {
+    int imu = 2000, gnss = 64, stereo = 4;
+  } queue;
+  struct Publish {
+    std::string nmea;
+    std::string nmea_talker = "GP";
+    double geoid_sep_m = 0.0;
+    std::string udp_address = "127.0.0.1";
+    int udp_port = 0;
+    double health_period_s = 1.0;
+  } publish;
+  struct Hil {
+    double gnss_latency_ms = 50.0;
+    double start_delay_s = 0.5;
+  } hil;
+};
+
+/// Reads and validates a robot configuration; throws furrow::InvalidInput.
+RobotConfig loadRobotConfig(const std::filesystem::path& file);
+
+}  // namespace furrow::live

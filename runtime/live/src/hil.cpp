@@ -1,0 +1,263 @@
+#include "furrow/live/hil.hpp"
+
+#include <fcntl.h>
+#include <pty.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "furrow/common/error.hpp"
+#include "furrow/drivers/gnss/nmea.hpp"
+#include "furrow/drivers/io/byte_stream.hpp"
+
+namespace furrow::live {
+namespace fs = std::filesystem;
+
+namespace {
+constexpr TimeNs kNsPerDay = 86'400'000'000'000LL;
+
+/// Splits "a,b,c" (no quoting in these files).
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  std::istringstream is(line);
+  while (std::getline(is, cur, ',')) out.push_back(cur);
+  return out;
+}
+
+TimeNs parseStamp(const std::string& s, const fs::path& file, std::size_t line) {
+  std::size_t used = 0;
+  long long v = 0;
+  try {
+    v = std::stoll(s, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0) throw InvalidInput(file.string() + ":" + std::to_string(line) + ": bad time stamp '" + s + "'");
+  return v;
+}
+
+double parseDouble(const std::string& s, const fs::path& file, std::size_t line) {
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(s, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || !std::isfinite(v)) throw InvalidInput(file.string() + ":" + std::to_string(line) + ": bad number '" + s + "'");
+  return v;
+}
+}  // namespace
+
+bool sleepUntilMono(TimeNs t_ns, const std::atomic<bool>* stop) {
+  for (;;) {
+    if (stop && stop->load()) return false;
+    const TimeNs now = drivers::io::monotonicNowNs();
+    if (now >= t_ns) return true;
+    const TimeNs step = std::min<TimeNs>(t_ns - now, 20'000'000);
+    timespec ts{};
+    ts.tv_sec = static_cast<time_t>(step / 1'000'000'000LL);
+    ts.tv_nsec = static_cast<long>(step % 1'000'000'000LL);
+    nanosleep(&ts, nullptr);
+  }
+}
+
+TimeNs sequenceStartNs(const fs::path& dir) {
+  const fs::path f = dir / "mav0/imu0/data.csv";
+  std::ifstream in(f);
+  if (!in) throw InvalidInput(f.string() + ": cannot read");
+  std::string line;
+  std::size_t n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.empty() || line[0] == '#') continue;
+    return parseStamp(splitCsv(line).at(0), f, n);
+  }
+  throw InvalidInput(f.string() + ": no sample");
+}
+
+drivers::imu::EmulatorPlayback loadImuPlayback(const fs::path& dir, const HilClock& clock, TimeNs from_seq_ns,
+                                               TimeNs to_seq_ns) {
+  const fs::path f = dir / "mav0/imu0/data.csv";
+  std::ifstream in(f);
+  if (!in) throw InvalidInput(f.string() + ": cannot read");
+  drivers::imu::EmulatorPlayback p;
+  std::string line;
+  std::size_t n = 0;
+  TimeNs last = std::numeric_limits<TimeNs>::min();
+  while (std::getline(in, line)) {
+    ++n;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    const auto c = splitCsv(line);
+    if (c.size() < 7) throw InvalidInput(f.string() + ":" + std::to_string(n) + ": 7 columns expected");
+    const TimeNs t = parseStamp(c[0], f, n);
+    if (t <= last) throw InvalidInput(f.string() + ":" + std::to_string(n) + ": time not increasing");
+    last = t;
+    if (t < from_seq_ns || t > to_seq_ns) continue;
+    p.t_ns.push_back(clock.toMono(t));
+    p.gyro_rad_s.emplace_back(parseDouble(c[1], f, n), parseDouble(c[2], f, n), parseDouble(c[3], f, n));
+    p.accel_m_s2.emplace_back(parseDouble(c[4], f, n), parseDouble(c[5], f, n), parseDouble(c[6], f, n));
+  }
+  return p;
+}
+
+std::vector<NmeaEpoch> loadNmeaEpochs(const fs::path& file, TimeNs seq0_ns) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw InvalidInput(file.string() + ": cannot read");
+  const TimeNs day0 = (seq0_ns / kNsPerDay) * kNsPerDay;
+  std::vector<NmeaEpoch> out;
+  std::string line;
+  std::optional<std::int64_t> cur_tod, prev_tod;
+  TimeNs day = day0;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] != '$') continue;
+    // the time field of sentences that have one (GGA, RMC, GST, GNS, ZDA: field 1; GLL: field 5)
+    std::optional<std::int64_t> tod;
+    const auto addr = drivers::gnss::nmea::parseAddress(line);
+    const auto fields = splitCsv(line.substr(0, line.find('*')));
+    if (addr && fields.size() > 1) {
+      using drivers::gnss::nmea::SentenceType;
+      const std::size_t k = addr->type == SentenceType::kGLL ? 5 : 1;
+      if (addr->type != SentenceType::kGSA && addr->type != SentenceType::kVTG && fields.size() > k)
+        tod = drivers::gnss::nmea::parseTimeOfDay(fields[k]);
+    }
+    if (tod && (!cur_tod || *tod != *cur_tod)) {
+      if (prev_tod && *tod < *prev_tod) day += kNsPerDay;  // past midnight
+      prev_tod = tod;
+      cur_tod = tod;
+      out.push_back(NmeaEpoch{day + *tod, {}});
+    }
+    if (out.empty()) continue;  // timeless sentences before the first epoch
+    out.back().bytes += line + "\r\n";
+  }
+  return out;
+}
+
+NmeaPtyPlayer::NmeaPtyPlayer(std::vector<NmeaEpoch> epochs, HilClock clock, TimeNs latency_ns, int baud)
+    : epochs_(std::move(epochs)), clock_(clock), latency_ns_(latency_ns), baud_(baud) {
+  int slave = -1;
+  char name[256] = {};
+  if (openpty(&master_, &slave, name, nullptr, nullptr) != 0) throw Error(std::string("openpty: ") + std::strerror(errno));
+  termios t{};
+  if (tcgetattr(slave, &t) == 0) {
+    cfmakeraw(&t);
+    tcsetattr(slave, TCSANOW, &t);
+  }
+  ::close(slave);  // the reader opens it by name, as a device
+  slave_path_ = name;
+  const int fl = fcntl(master_, F_GETFL);
+  fcntl(master_, F_SETFL, fl | O_NONBLOCK);
+}
+
+NmeaPtyPlayer::~NmeaPtyPlayer() {
+  stop();
+  if (master_ >= 0) ::close(master_);
+}
+
+void NmeaPtyPlayer::start(TimeNs from, TimeNs to) {
+  stop_ = false;
+  done_ = false;
+  thread_ = std::thread([this, from, to] { run(from, to); });
+}
+
+void NmeaPtyPlayer::stop() {
+  stop_ = true;
+  if (thread_.joinable()) thread_.join();
+}
+
+void NmeaPtyPlayer::run(TimeNs from, TimeNs to) {
+  const double ns_per_byte = baud_ > 0 ? 10.0 * 1e9 / baud_ : 0.0;
+  for (const NmeaEpoch& e : epochs_) {
+    if (e.t_seq_ns < from) continue;
+    if (e.t_seq_ns > to) break;
+    TimeNs t = clock_.toMono(e.t_seq_ns) + latency_ns_;
+    if (!sleepUntilMono(t, &stop_)) break;
+    // one sentence at a time, each at the time its last byte leaves the UART
+    std::size_t a = 0;
+    while (a < e.bytes.size() && !stop_) {
+      std::size_t b = e.bytes.find('\n', a);
+      b = b == std::string::npos ? e.bytes.size() : b + 1;
+      std::size_t off = a;
+      while (off < b && !stop_) {
+        const ssize_t w = ::write(master_, e.bytes.data() + off, b - off);
+        if (w > 0) {
+          off += static_cast<std::size_t>(w);
+          bytes_written_ += static_cast<std::uint64_t>(w);
+        } else if (w < 0 && errno != EAGAIN && errno != EINTR && errno != EIO) {
+          break;  // pty gone
+        } else {
+          sleepUntilMono(drivers::io::monotonicNowNs() + 1'000'000, &stop_);
+        }
+      }
+      t += static_cast<TimeNs>(ns_per_byte * static_cast<double>(b - a));
+      a = b;
+      if (a < e.bytes.size()) sleepUntilMono(t, &stop_);
+    }
+    ++epochs_written_;
+  }
+  done_ = true;
+}
+
+PngFrameSource::PngFrameSource(const fs::path& dir, const std::string& cam, const HilClock& clock, TimeNs from_seq_ns,
+                               TimeNs to_seq_ns, TimeNs readout_ns)
+    : clock_(clock), readout_ns_(readout_ns) {
+  const fs::path f = dir / "mav0" / cam / "data.csv";
+  std::ifstream in(f);
+  if (!in) throw InvalidInput(f.string() + ": cannot read");
+  std::string line;
+  std::size_t n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    const auto c = splitCsv(line);
+    if (c.size() < 2) throw InvalidInput(f.string() + ":" + std::to_string(n) + ": 2 columns expected");
+    const TimeNs t = parseStamp(c[0], f, n);
+    if (t < from_seq_ns || t > to_seq_ns) continue;
+    frames_.push_back({t, dir / "mav0" / cam / "data" / c[1]});
+  }
+}
+
+std::optional<drivers::camera::RawFrame> PngFrameSource::next(int timeout_ms) {
+  if (next_ >= frames_.size()) return std::nullopt;
+  const Entry& e = frames_[next_];
+  const TimeNs due = clock_.toMono(e.t_seq_ns) + readout_ns_;
+  const TimeNs limit = drivers::io::monotonicNowNs() + static_cast<TimeNs>(timeout_ms) * 1'000'000;
+  if (due > limit) {
+    sleepUntilMono(limit, nullptr);
+    return std::nullopt;
+  }
+  sleepUntilMono(due, nullptr);
+  const std::uint32_t seq = static_cast<std::uint32_t>(next_);
+  ++next_;
+  current_ = cv::imread(e.file.string(), cv::IMREAD_GRAYSCALE);
+  if (current_.empty() || !current_.isContinuous()) {
+    ++unreadable_;
+    return std::nullopt;  // a camera that failed to deliver this frame (the sequence gap shows it)
+  }
+  drivers::camera::RawFrame f;
+  f.data = std::span<const std::uint8_t>(current_.data, current_.total());
+  f.format = drivers::camera::PixelFormat::kGrey;
+  f.width = current_.cols;
+  f.height = current_.rows;
+  f.stride_bytes = current_.cols;
+  f.t_ns = clock_.toMono(e.t_seq_ns);
+  f.sequence = seq;
+  return f;
+}
+
+}  // namespace furrow::live

@@ -1,0 +1,622 @@
+#include "furrow/live/live_runtime.hpp"
+
+#include <fcntl.h>
+#include <pty.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <deque>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "furrow/common/error.hpp"
+#include "furrow/drivers/camera/frames.hpp"
+#include "furrow/drivers/camera/v4l2_camera.hpp"
+#include "furrow/drivers/gnss/receiver.hpp"
+#include "furrow/drivers/imu/linux_transport.hpp"
+#include "furrow/drivers/imu/mpu9250.hpp"
+#include "furrow/drivers/imu/mpu9250_emulator.hpp"
+#include "furrow/drivers/io/serial_port.hpp"
+#include "furrow/gnss/enu.hpp"
+#include "furrow/live/hil.hpp"
+#include "furrow/live/nmea_publisher.hpp"
+#include "furrow/slam/run_log.hpp"
+
+namespace furrow::live {
+namespace fs = std::filesystem;
+using drivers::io::monotonicNowNs;
+
+namespace {
+
+struct StereoItem {
+  slam::StereoImages images;
+  TimeNs delivered_ns = 0;  ///< when the reader had the pair [ns]
+};
+
+/// A text output written and flushed line by line; throws furrow::Error when it cannot.
+class LineFile {
+ public:
+  explicit LineFile(const fs::path& p) : path_(p), f_(std::fopen(p.c_str(), "w")) {
+    if (!f_) throw Error("cannot write " + p.string());
+  }
+  ~LineFile() { close(); }
+  void write(const std::string& s) {
+    if (!f_) return;
+    if (std::fputs(s.c_str(), f_) < 0 || std::fflush(f_) != 0) throw Error("write failed: " + path_.string());
+  }
+  bool close() {
+    if (!f_) return true;
+    const bool ok = std::fflush(f_) == 0 && std::ferror(f_) == 0;
+    std::fclose(f_);
+    f_ = nullptr;
+    return ok;
+  }
+
+ private:
+  fs::path path_;
+  std::FILE* f_;
+};
+
+/// Where the NMEA stream goes besides published.nmea: a new pty (we hold the master side), a
+/// device or a file. Writes never block; bytes the consumer does not take are counted.
+class NmeaSink {
+ public:
+  explicit NmeaSink(const std::string& spec) {
+    if (spec.empty()) return;
+    if (spec == "pty") {
+      int slave = -1;
+      char name[256] = {};
+      if (openpty(&fd_, &slave, name, nullptr, nullptr) != 0) throw Error(std::string("openpty: ") + std::strerror(errno));
+      termios t{};
+      if (tcgetattr(slave, &t) == 0) {
+        cfmakeraw(&t);
+        tcsetattr(slave, TCSANOW, &t);
+      }
+      ::close(slave);
+      pty_path_ = name;
+      fcntl(fd_, F_SETFL, fcntl(fd_, F_GETFL) | O_NONBLOCK);
+      return;
+    }
+    fd_ = ::open(spec.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_NOCTTY | O_NONBLOCK | O_CLOEXEC, 0644);
+    if (fd_ < 0) throw Error("publish.nmea " + spec + ": " + std::strerror(errno));
+    if (isatty(fd_)) {
+      termios t{};
+      if (tcgetattr(fd_, &t) == 0) {
+        cfmakeraw(&t);
+        tcsetattr(fd_, TCSANOW, &t);
+      }
+    }
+  }
+  ~NmeaSink() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  void write(const std::string& s) {
+    if (fd_ < 0) return;
+    const ssize_t w = ::write(fd_, s.data(), s.size());
+    if (w < static_cast<ssize_t>(s.size())) dropped_bytes_ += s.size() - static_cast<std::size_t>(std::max<ssize_t>(w, 0));
+  }
+  const std::string& ptyPath() const { return pty_path_; }
+  std::uint64_t droppedBytes() const { return dropped_bytes_; }
+
+ private:
+  int fd_ = -1;
+  std::string pty_path_;
+  std::uint64_t dropped_bytes_ = 0;
+};
+
+const char* trackingName(slam::TrackingState s) {
+  switch (s) {
+    case slam::TrackingState::kWaitingForImu: return "waiting_for_imu";
+    case slam::TrackingState::kOk: return "ok";
+    case slam::TrackingState::kImuOnly: return "imu_only";
+    case slam::TrackingState::kLost: return "lost";
+  }
+  return "?";
+}
+
+int ggaCode(gnss::FixQuality q) {
+  switch (q) {
+    case gnss::FixQuality::kDgps: return 2;
+    case gnss::FixQuality::kRtkFixed: return 4;
+    case gnss::FixQuality::kRtkFloat: return 5;
+    default: return 1;
+  }
+}
+
+std::string num(double v, int d) {
+  if (!std::isfinite(v)) return "null";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", d, v);
+  return b;
+}
+
+std::string tumLine(TimeNs t_ns, const SE3d& T) {
+  const auto q = T.so3().quaternion();
+  char b[256];
+  std::snprintf(b, sizeof b, "%" PRId64 ".%09" PRId64 " %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t_ns / 1'000'000'000,
+                t_ns % 1'000'000'000, T.translation().x(), T.translation().y(), T.translation().z(), q.x(), q.y(), q.z(),
+                q.w());
+  return b;
+}
+
+std::string queueJson(const QueueStats& s) {
+  return "{\"pushed\":" + std::to_string(s.pushed) + ",\"popped\":" + std::to_string(s.popped) + ",\"dropped\":" +
+         std::to_string(s.dropped) + ",\"high_water\":" + std::to_string(s.high_water) + ",\"capacity\":" +
+         std::to_string(s.capacity) + "}";
+}
+
+/// Events counted over a health period.
+struct RateMeter {
+  std::uint64_t total = 0, at_last = 0;
+  TimeNs last_event_ns = 0;
+  void add(TimeNs now) {
+    ++total;
+    last_event_ns = now;
+  }
+  double rate(double period_s) {
+    const double r = period_s > 0 ? static_cast<double>(total - at_last) / period_s : 0.0;
+    at_last = total;
+    return r;
+  }
+  double silent(TimeNs now, TimeNs start) const {
+    return static_cast<double>(now - (last_event_ns ? last_event_ns : start)) * 1e-9;
+  }
+};
+
+}  // namespace
+
+std::string reportJson(const RunReport& r) {
+  return "{\"event\":\"summary\",\"imu_samples\":" + std::to_string(r.imu_samples) + ",\"gnss_fixes\":" +
+         std::to_string(r.gnss_fixes) + ",\"stereo_frames\":" + std::to_string(r.stereo_frames) +
+         ",\"frames_without_imu\":" + std::to_string(r.frames_without_imu) + ",\"poses_published\":" +
+         std::to_string(r.poses_published) + ",\"geo_poses\":" + std::to_string(r.geo_poses) + ",\"nmea_sentences\":" +
+         std::to_string(r.nmea_sentences) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
+         std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
+         queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + "},\"latency_ms\":{\"n\":" +
+         std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) + ",\"p99\":" +
+         num(r.latency_ms.p99, 3) + ",\"max\":" + num(r.latency_ms.max, 3) + "},\"imu_driver\":{\"samples\":" +
+         std::to_string(r.imu_driver.samples) + ",\"edges\":" + std::to_string(r.imu_driver.edges) + ",\"lost_edges\":" +
+         std::to_string(r.imu_driver.lost_edges) + ",\"fifo_overflows\":" + std::to_string(r.imu_driver.fifo_overflows) +
+         ",\"bus_errors\":" + std::to_string(r.imu_driver.bus_errors) + ",\"reinits\":" +
+         std::to_string(r.imu_driver.reinits) + "},\"gnss_epochs\":" + std::to_string(r.gnss_epochs) +
+         ",\"gnss_checksum_failures\":" + std::to_string(r.gnss_checksum_failures) + ",\"hil_gnss_epochs_written\":" +
+         std::to_string(r.hil_gnss_epochs_written) + ",\"slam_frames\":" + std::to_string(r.slam.frames) +
+         ",\"slam_keyframes\":" + std::to_string(r.slam.keyframes) + ",\"slam_gnss_attached\":" +
+         std::to_string(r.slam.gnss_attached) + ",\"stopped_by_signal\":" + (r.stopped_by_signal ? "true" : "false") +
+         ",\"clean_shutdown\":" + (r.clean_shutdown ? "true" : "false") + ",\"wall_s\":" + num(r.wall_s, 3) + "}";
+}
+
+RunReport runLive(const RunOptions& o) {
+  const RobotConfig& rc = o.robot;
+  RunReport report;
+  const TimeNs t_start = monotonicNowNs();
+
+  // ---- configuration --------------------------------------------------------------------
+  slam::RigConfig rig;
+  if (o.hil_dir) {
+    const fs::path f = *o.hil_dir / "furrow.yaml";
+    if (!fs::is_regular_file(f)) throw InvalidInput("--hil " + o.hil_dir->string() + ": no furrow.yaml (not a furrow-sim sequence)");
+    for (const char* need : {"gnss.nmea", "mav0/imu0/data.csv", "mav0/cam0/data.csv", "mav0/cam1/data.csv"})
+      if (!fs::is_regular_file(*o.hil_dir / need)) throw InvalidInput("--hil " + o.hil_dir->string() + ": missing " + need);
+    rig = slam::loadRigConfig(f);
+  } else {
+    if (!rc.rig) throw InvalidInput(rc.source.string() + ": key 'rig' is needed for live devices");
+    rig = slam::loadRigConfig(*rc.rig);
+  }
+  if (o.rig_tweak) o.rig_tweak(rig);
+  if (!rig.rectified()) throw InvalidInput("furrow-run: the rig " + rig.source.string() + " is not rectified (not supported live yet)");
+  const slam::FusionMode mode = slam::parseFusionMode(rc.mode);
+
+  std::error_code ec;
+  fs::create_directories(o.out, ec);
+  if (!fs::is_directory(o.out)) throw Error("--out " + o.out.string() + ": cannot create the folder");
+  LineFile traj(o.out / "trajectory.tum"), nmea_log(o.out / "published.nmea"), health_log(o.out / "health.jsonl");
+  traj.write("# t[s] x y z qx qy qz qw  (body = IMU pose T_W_B, as published)\n");
+  slam::RunLog log(o.out / "run.jsonl");
+  NmeaSink nmea_sink(rc.publish.nmea);
+  if (!nmea_sink.ptyPath().empty()) {
+    report.nmea_pty = nmea_sink.ptyPath();
+    LineFile f(o.out / "nmea_pty");
+    f.write(nmea_sink.ptyPath() + "\n");
+  }
+  std::unique_ptr<UdpPublisher> udp;
+  if (rc.publish.udp_port > 0) udp = std::make_unique<UdpPublisher>(rc.publish.udp_address, rc.publish.udp_port);
+  NmeaOptions nmea_opt;
+  nmea_opt.talker = rc.publish.nmea_talker;
+  nmea_opt.geoid_sep_m = rc.publish.geoid_sep_m;
+
+  // ---- devices ----------------------------------------------------------------------------
+  BoundedQueue<drivers::imu::ImuSample> imu_q(static_cast<std::size_t>(rc.queue.imu));
+  BoundedQueue<drivers::gnss::Solution> gnss_q(static_cast<std::size_t>(rc.queue.gnss));
+  BoundedQueue<StereoItem> stereo_q(static_cast<std::size_t>(rc.queue.stereo));
+  std::atomic<bool> quit{false}, imu_done{false}, cam_done{false};
+  std::string gnss_device = rc.gnss.device;
+  std::unique_ptr<NmeaPtyPlayer> nmea_player;
+  std::unique_ptr<drivers::imu::Mpu9250Emulator> emulator;
+  std::unique_ptr<drivers::imu::RegisterBus> bus_owned;
+  std::unique_ptr<drivers::imu::EdgeSource> edges_owned;
+  std::unique_ptr<drivers::camera::FrameSource> left_src, right_src;
+  PngFrameSource *left_png = nullptr, *right_png = nullptr;
+  drivers::imu::Mpu9250Config imu_cfg;
+  imu_cfg.rate_hz = rc.imu.rate_hz;
+  imu_cfg.gyro_range = static_cast<drivers::imu::GyroRange>(rc.imu.gyro_dps == 250 ? 0 : rc.imu.gyro_dps == 500 ? 1 : rc.imu.gyro_dps == 1000 ? 2 : 3);
+  imu_cfg.accel_range = static_cast<drivers::imu::AccelRange>(rc.imu.accel_g == 2 ? 0 : rc.imu.accel_g == 4 ? 1 : rc.imu.accel_g == 8 ? 2 : 3);
+  const TimeNs gnss_latency_ns = static_cast<TimeNs>(rc.gnss.latency_ms * 1e6);
+  TimeNs end_mono = o.duration_s > 0 ? t_start + static_cast<TimeNs>(o.duration_s * 1e9) : std::numeric_limits<TimeNs>::max();
+  if (o.hil_dir) {
+    const fs::path& d = *o.hil_dir;
+    HilClock clock;
+    clock.seq0_ns = sequenceStartNs(d);
+    clock.mono0_ns = t_start + static_cast<TimeNs>(rc.hil.start_delay_s * 1e9);
+    const TimeNs to_seq = o.duration_s > 0 ? clock.toSeq(end_mono) : std::numeric_limits<TimeNs>::max();
+    nmea_player = std::make_unique<NmeaPtyPlayer>(loadNmeaEpochs(d / "gnss.nmea", clock.seq0_ns), clock,
+                                                  static_cast<TimeNs>(rc.hil.gnss_latency_ms * 1e6), rc.gnss.baud);
+    gnss_device = nmea_player->slavePath();
+    emulator = std::make_unique<drivers::imu::Mpu9250Emulator>(drivers::imu::Mpu9250Emulator::ClockMode::kMonotonic);
+    emulator->record_sample_times = false;
+    emulator->setPlayback(loadImuPlayback(d, clock, clock.seq0_ns, to_seq));
+    // the chip's rate is the sequence's (the playback's stamps define the instants)
+    if (rig.imu_rate_hz > 0) imu_cfg.rate_hz = std::clamp(rig.imu_rate_hz, 4.0, 1000.0);
+    auto l = std::make_unique<PngFrameSource>(d, "cam0", clock, clock.seq0_ns, to_seq);
+    auto r = std::make_unique<PngFrameSource>(d, "cam1", clock, clock.seq0_ns, to_seq);
+    left_png = l.get(), right_png = r.get();
+    left_src = std::move(l), right_src = std::move(r);
+    nmea_player->start(clock.seq0_ns, to_seq);
+  } else {
+    bus_owned = std::make_unique<drivers::imu::LinuxI2cBus>(rc.imu.i2c, static_cast<std::uint8_t>(rc.imu.address));
+    edges_owned = std::make_unique<drivers::imu::GpioEdgeSource>(rc.imu.gpio);
+    drivers::camera::V4l2Config vc;
+    vc.device = rc.camera.left;
+    vc.width = rc.camera.sbs ? 2 * rc.camera.width : rc.camera.width;
+    vc.height = rc.camera.height;
+    vc.fps = rc.camera.fps;
+    left_src = std::make_unique<drivers::camera::V4l2Camera>(vc);
+    if (!rc.camera.sbs) {
+      vc.device = rc.camera.right;
+      right_src = std::make_unique<drivers::camera::V4l2Camera>(vc);
+    }
+  }
+  drivers::imu::RegisterBus& bus = emulator ? static_cast<drivers::imu::RegisterBus&>(*emulator) : *bus_owned;
+  drivers::imu::EdgeSource& edges = emulator ? static_cast<drivers::imu::EdgeSource&>(*emulator) : *edges_owned;
+
+  std::mutex stats_m;
+  drivers::imu::Mpu9250Stats imu_stats;
+  drivers::gnss::LexerStats lexer_stats;
+  drivers::gnss::AssemblerStats asm_stats;
+  std::string imu_error;
+
+  slam::SystemOptions sopt;
+  sopt.mode = mode;
+  sopt.deterministic = false;  // the mapper's BA yields to new keyframes, as on the robot
+  slam::System slam(rig, sopt, &log);
+
+  // ---- reader threads ---------------------------------------------------------------------
+  std::thread gnss_thread, imu_thread, cam_thread;
+  // Whatever ends this function (normal end or an exception), the readers are told to stop and
+  // are joined before the queues and devices they use go away.
+  struct Joiner {
+    std::atomic<bool>& quit;
+    NmeaPtyPlayer* player;
+    std::function<void()> close_queues;
+    std::thread *a, *b, *c;
+    void operator()() {
+      quit = true;
+      if (player) player->stop();
+      close_queues();
+      for (std::thread* t : {a, b, c})
+        if (t->joinable()) t->join();
+    }
+    ~Joiner() { (*this)(); }
+  } joiner{quit, nmea_player.get(), [&] {
+             imu_q.close();
+             gnss_q.close();
+             stereo_q.close();
+           }, &gnss_thread, &imu_thread, &cam_thread};
+  gnss_thread = std::thread([&] {
+    drivers::io::SerialConfig sc;
+    sc.device = gnss_device;
+    sc.baud = rc.gnss.baud;
+    sc.retry_period_ms = 500;
+    auto port = drivers::io::SerialPort::openLater(sc);
+    drivers::gnss::Receiver rx(port, [&](const drivers::gnss::Solution& s) { gnss_q.push(s); });
+    while (!quit.load()) rx.poll(100);
+    rx.flush();
+    std::lock_guard<std::mutex> lock(stats_m);
+    lexer_stats = rx.lexerStats();
+    asm_stats = rx.assemblerStats();
+  });
+  imu_thread = std::thread([&] {
+    drivers::imu::Mpu9250 drv(bus, edges, imu_cfg);
+    try {
+      drv.init();
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(stats_m);
+      imu_error = e.what();
+      imu_done = true;
+      return;
+    }
+    std::vector<drivers::imu::ImuSample> buf;
+    while (!quit.load()) {
+      buf.clear();
+      const std::size_t n = drv.poll(100, buf);
+      for (const auto& s : buf) imu_q.push(s);
+      if (n == 0 && emulator && emulator->playbackDone()) break;
+    }
+    std::lock_guard<std::mutex> lock(stats_m);
+    imu_stats = drv.stats();
+    imu_done = true;
+  });
+  cam_thread = std::thread([&] {
+    drivers::camera::StereoPairer pairer(2'000'000);
+    while (!quit.load()) {
+      try {
+        if (rc.camera.sbs && !o.hil_dir) {
+          if (auto f = left_src->next(200)) {
+            const auto st = drivers::camera::splitSideBySide(drivers::camera::toGrey(*f));
+            pairer.pushLeft(st.left);
+            pairer.pushRight(st.right);
+          }
+        } else {
+          if (auto f = left_src->next(200)) pairer.pushLeft(drivers::camera::toGrey(*f));
+          if (auto f = right_src->next(200)) pairer.pushRight(drivers::camera::toGrey(*f));
+        }
+      } catch (const std::exception& e) {
+        log.write(slam::JsonLine("camera_error").add("what", e.what()));
+      }
+      while (auto p = pairer.pop()) {
+        StereoItem it;
+        it.images.t_ns = p->left.t_ns;
+        it.images.left = p->left.image;
+        it.images.right = p->right.image;
+        it.delivered_ns = monotonicNowNs();
+        stereo_q.push(std::move(it));
+      }
+      if (left_png && left_png->done() && right_png->done()) break;
+    }
+    cam_done = true;
+  });
+
+  // ---- the SLAM thread (this one) -------------------------------------------------------------
+  UtcClock utc;
+  LatencyWindow recent_latency(1024);
+  std::vector<double> all_latency;
+  std::optional<gnss::LocalEnu> enu;
+  double enu_lat = NAN, enu_lon = NAN, enu_h = NAN;
+  QualityPolicy qpolicy;
+  struct LastFix {
+    TimeNs t_ns = 0;
+    int code = 1;
+    double sigma_h_m = 1.0;
+    int sats = 0;
+  };
+  std::optional<LastFix> last_fix;
+  TimeNs exposure_ns = 0;  // of the frame being tracked
+  std::string last_tracking = "waiting_for_imu";
+  RateMeter imu_rate, gnss_rate, cam_rate;
+
+  slam.on_frame = [&](const slam::FramePose& f) {
+    last_tracking = trackingName(f.tracking);
+    if (f.tracking == slam::TrackingState::kWaitingForImu || !f.state.allFinite()) return;
+    traj.write(tumLine(f.t_ns, f.state.T_W_B));
+    ++report.poses_published;
+    GeoPose gp;
+    gp.t_ns = f.t_ns;
+    const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
+    const bool geo_ok = geo && geo->map_id == f.map_id && geo->T_E_W.matrix().allFinite();
+    if (geo_ok) {
+      if (!enu || enu_lat != geo->lat_deg || enu_lon != geo->lon_deg || enu_h != geo->h_m) {
+        enu.emplace(gnss::Geodetic{geo->lat_deg, geo->lon_deg, geo->h_m});
+        enu_lat = geo->lat_deg, enu_lon = geo->lon_deg, enu_h = geo->h_m;
+      }
+      const SE3d T_E_B = geo->T_E_W * f.state.T_W_B;
+      const gnss::Geodetic g = enu->toGeodetic(T_E_B.translation());
+      gp.has_position = true;
+      gp.lat_deg = g.lat_deg, gp.lon_deg = g.lon_deg, gp.h_ellipsoid_m = g.h_m;
+      const Vec3<double> fwd = T_E_B.so3() * Vec3<double>(1, 0, 0);  // body x forward
+      double hd = std::atan2(fwd.x(), fwd.y()) * 180.0 / M_PI;
+      gp.heading_deg = hd < 0 ? hd + 360.0 : hd;
+      const Vec3<double> v_E = geo->T_E_W.so3() * f.state.v_W;
+      gp.speed_m_s = std::hypot(v_E.x(), v_E.y());
+      if (gp.speed_m_s > 0.1) {
+        double c = std::atan2(v_E.x(), v_E.y()) * 180.0 / M_PI;
+        gp.course_deg = c < 0 ? c + 360.0 : c;
+      }
+    }
+    QualityInputs qi;
+    qi.pose_valid = f.tracking == slam::TrackingState::kOk || f.tracking == slam::TrackingState::kImuOnly;
+    qi.visual_ok = f.tracking == slam::TrackingState::kOk;
+    qi.geo_referenced = geo_ok;
+    if (last_fix) {
+      qi.since_gnss_s = std::max(0.0, static_cast<double>(f.t_ns - last_fix->t_ns) * 1e-9);
+      qi.gnss_quality_code = last_fix->code;
+      qi.gnss_sigma_h_m = last_fix->sigma_h_m;
+      qi.gnss_satellites = last_fix->sats;
+    }
+    const DerivedQuality dq = deriveQuality(qi, qpolicy);
+    gp.quality = dq.quality;
+    gp.satellites = dq.satellites;
+    gp.hdop = dq.hdop;
+    if (!gp.has_position) gp.quality = NmeaQuality::kInvalid;
+    const std::int64_t t_utc = utc.utcFromMono(f.t_ns);
+    const std::string sentences = formatPose(gp, t_utc, nmea_opt);
+    nmea_sink.write(sentences);
+    nmea_log.write(sentences);
+    for (char c : sentences) report.nmea_sentences += c == '\n';
+    if (gp.quality != NmeaQuality::kInvalid) ++report.geo_poses;
+    const TimeNs now = monotonicNowNs();
+    const double lat_ms = static_cast<double>(now - exposure_ns) * 1e-6;
+    recent_latency.add(lat_ms);
+    all_latency.push_back(lat_ms);
+    if (udp) {
+      const auto& T = f.state.T_W_B;
+      const auto q = T.so3().quaternion();
+      std::string j = "{\"type\":\"pose\",\"t_ns\":" + std::to_string(f.t_ns) + ",\"t_utc_ns\":" + std::to_string(t_utc) +
+                      ",\"map_id\":" + std::to_string(f.map_id) + ",\"tracking\":\"" + trackingName(f.tracking) +
+                      "\",\"keyframe\":" + (f.keyframe ? "true" : "false") + ",\"p_W_m\":[" + num(T.translation().x(), 4) +
+                      "," + num(T.translation().y(), 4) + "," + num(T.translation().z(), 4) + "],\"q_W_B\":[" +
+                      num(q.x(), 6) + "," + num(q.y(), 6) + "," + num(q.z(), 6) + "," + num(q.w(), 6) + "],\"v_W_m_s\":[" +
+                      num(f.state.v_W.x(), 4) + "," + num(f.state.v_W.y(), 4) + "," + num(f.state.v_W.z(), 4) + "]";
+      if (gp.has_position)
+        j += ",\"lat_deg\":" + num(gp.lat_deg, 9) + ",\"lon_deg\":" + num(gp.lon_deg, 9) + ",\"h_ellipsoid_m\":" +
+             num(gp.h_ellipsoid_m, 4) + ",\"heading_deg\":" + num(gp.heading_deg.value_or(NAN), 3);
+      else
+        j += ",\"lat_deg\":null,\"lon_deg\":null,\"h_ellipsoid_m\":null,\"heading_deg\":null";
+      j += ",\"speed_m_s\":" + num(gp.speed_m_s, 3) + ",\"quality\":" + std::to_string(static_cast<int>(gp.quality)) +
+           ",\"hdop\":" + num(gp.hdop, 1) + ",\"latency_ms\":" + num(lat_ms, 3) + "}";
+      udp->send(j);
+    }
+  };
+
+  std::deque<StereoItem> pending;
+  TimeNs last_imu_ns = std::numeric_limits<TimeNs>::min();
+  const TimeNs health_period_ns = static_cast<TimeNs>(rc.publish.health_period_s * 1e9);
+  TimeNs next_health = t_start + health_period_ns;
+  TimeNs last_health = t_start;
+  constexpr TimeNs kImuWaitNs = 500'000'000;  // a frame not covered by IMU data after this is dropped
+  std::uint64_t frames_dropped_stale = 0;
+
+  auto feedGnss = [&](const drivers::gnss::Solution& s) {
+    gnss_rate.add(monotonicNowNs());
+    if (!s.has_position || s.fix.quality == gnss::FixQuality::kNone) return;
+    gnss::Fix fix = s.fix;
+    if (fix.t_utc_ns) {
+      utc.observe(s.fix.t_ns, *fix.t_utc_ns, gnss_latency_ns);
+      fix.t_ns = utc.monoFromUtc(*fix.t_utc_ns);
+    } else {
+      fix.t_ns = s.fix.t_ns - gnss_latency_ns;
+    }
+    const auto before = slam.stats().gnss_rejected;
+    slam.addGnss(fix);
+    ++report.gnss_fixes;
+    if (slam.stats().gnss_rejected == before)
+      last_fix = LastFix{fix.t_ns, ggaCode(fix.quality), std::sqrt(0.5 * (fix.cov_enu_m2(0, 0) + fix.cov_enu_m2(1, 1))),
+                         fix.satellites};
+  };
+
+  auto healthLine = [&](TimeNs now) {
+    const double period_s = static_cast<double>(now - last_health) * 1e-9;
+    last_health = now;
+    HealthSnapshot h;
+    h.t_ns = now;
+    const QueueStats qi = imu_q.stats(), qg = gnss_q.stats(), qs = stereo_q.stats();
+    h.sensors.push_back({"imu", imu_rate.rate(period_s), imu_rate.total, qi.dropped, qi.high_water, qi.capacity,
+                         imu_rate.silent(now, t_start)});
+    h.sensors.push_back({"gnss", gnss_rate.rate(period_s), gnss_rate.total, qg.dropped, qg.high_water, qg.capacity,
+                         gnss_rate.silent(now, t_start)});
+    h.sensors.push_back({"stereo", cam_rate.rate(period_s), cam_rate.total, qs.dropped + frames_dropped_stale,
+                         qs.high_water, qs.capacity, cam_rate.silent(now, t_start)});
+    const bool imu_silent = h.sensors[0].silent_s > 0.5;
+    const bool gnss_silent = h.sensors[1].silent_s > 3.0 / std::max(rc.gnss.rate_hz, 0.1) + 1.0;
+    const bool cam_silent = h.sensors[2].silent_s > 1.0;
+    if (imu_silent) h.mode = "no_imu: pose not published";
+    else if (cam_silent) h.mode = "camera_silent: no visual tracking";
+    else if (mode == slam::FusionMode::kVi) h.mode = "stereo_inertial";
+    else if (gnss_silent) h.mode = "stereo_inertial (gnss silent)";
+    else h.mode = "gnss_stereo_inertial";
+    h.tracking = last_tracking;
+    const slam::System::Stats st = slam.stats();
+    h.frames = st.frames, h.keyframes = st.keyframes, h.map_resets = st.resets;
+    h.gnss_fixes = st.gnss_fixes, h.gnss_rejected = st.gnss_rejected, h.gnss_attached = st.gnss_attached;
+    h.gnss_factor_uses = st.gnss_factor_uses;
+    h.geo_referenced = slam.geoReference().has_value();
+    h.latency_ms = recent_latency.stats();
+    h.poses_published = report.poses_published;
+    h.nmea_sentences = report.nmea_sentences;
+    h.udp_failed = udp ? udp->failed() : 0;
+    h.cpu_s = processCpuSeconds();
+    const std::string line = healthJson(h);
+    health_log.write(line + "\n");
+    if (udp) udp->send(line);
+    if (o.verbose) std::cerr << line << "\n";
+  };
+
+  bool stopped = false;
+  for (;;) {
+    if (o.stop && o.stop->load()) {
+      stopped = true;
+      break;
+    }
+    const TimeNs now0 = monotonicNowNs();
+    if (now0 >= end_mono) break;
+    if (o.hil_dir && imu_done.load() && cam_done.load() && nmea_player->done() && imu_q.size() == 0 &&
+        stereo_q.size() == 0 && pending.empty())
+      break;
+    if (auto s = imu_q.pop(std::chrono::milliseconds(5))) {
+      do {
+        imu::ImuSampled x{s->t_ns, s->gyro_rad_s, s->accel_m_s2};
+        if (s->t_ns > last_imu_ns) {
+          slam.addImu(x);
+          last_imu_ns = s->t_ns;
+          ++report.imu_samples;
+          imu_rate.add(monotonicNowNs());
+        }
+      } while ((s = imu_q.tryPop()));
+    }
+    while (auto g = gnss_q.tryPop()) feedGnss(*g);
+    while (auto st = stereo_q.tryPop()) {
+      cam_rate.add(monotonicNowNs());
+      pending.push_back(std::move(*st));
+      if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
+        pending.pop_front();  // the SLAM fell behind the camera: drop the oldest (counted)
+        ++frames_dropped_stale;
+      }
+    }
+    while (!pending.empty()) {
+      StereoItem& f = pending.front();
+      if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
+        exposure_ns = f.images.t_ns;
+        slam.addStereo(f.images);
+        ++report.stereo_frames;
+        pending.pop_front();
+      } else if (monotonicNowNs() - f.delivered_ns > kImuWaitNs) {
+        ++report.frames_without_imu;
+        pending.pop_front();
+      } else {
+        break;
+      }
+    }
+    const TimeNs now = monotonicNowNs();
+    if (now >= next_health) {
+      healthLine(now);
+      next_health += health_period_ns;
+      if (next_health < now) next_health = now + health_period_ns;
+    }
+  }
+
+  // ---- shutdown -------------------------------------------------------------------------------
+  joiner();
+  slam.finish();
+  healthLine(monotonicNowNs());
+  report.imu_queue = imu_q.stats();
+  report.gnss_queue = gnss_q.stats();
+  report.stereo_queue = stereo_q.stats();
+  report.stereo_queue.dropped += frames_dropped_stale;
+  report.latency_ms = percentiles(all_latency);
+  {
+    std::lock_guard<std::mutex> lock(stats_m);
+    report.imu_driver = imu_stats;
+    report.gnss_epochs = asm_stats.epochs;
+    report.gnss_checksum_failures = lexer_stats.nmea_checksum_failures;
+    if (!imu_error.empty()) log.write(slam::JsonLine("imu_error").add("what", imu_error));
+  }
+  if (nmea_player) report.hil_gnss_epochs_written = nmea_player->epochsWritten();
+  report.udp_sent = udp ? udp->sent() : 0;
+  report.udp_failed = udp ? udp->failed() : 0;
+  report.slam = slam.stats();
+  report.stopped_by_signal = stopped;
+  report.wall_s = static_cast<double>(monotonicNowNs() - t_start) * 1e-9;
+  const bool closed = traj.close() && nmea_log.close();
+  report.clean_shutdown = closed;
+  health_log.write(reportJson(report) + "\n");
+  report.clean_shutdown = health_log.close() && closed;
+  return report;
+}
+
+}  // namespace furrow::live

@@ -1,0 +1,171 @@
+#include "furrow/live/robot_config.hpp"
+
+#include <arpa/inet.h>
+#include <yaml-cpp/yaml.h>
+
+#include <cctype>
+#include <cmath>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "furrow/common/error.hpp"
+
+namespace furrow::live {
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Flat key → node map with line numbers; every accessor marks its key as used.
+class Fields {
+ public:
+  Fields(const fs::path& file, const YAML::Node& root) : file_(file) {
+    if (!root.IsMap()) fail("the file must be a YAML mapping of keys", 0);
+    for (auto it = root.begin(); it != root.end(); ++it) {
+      const std::string key = it->first.as<std::string>();
+      const int line = it->first.Mark().line + 1;
+      if (nodes_.count(key)) fail("key '" + key + "' appears twice", line);
+      if (!it->second.IsScalar()) fail("key '" + key + "': a single value is expected (keys are flat, e.g. gnss.baud)", line);
+      nodes_[key] = it->second;
+      lines_[key] = line;
+    }
+  }
+  [[noreturn]] void fail(const std::string& what, int line) const {
+    std::ostringstream os;
+    os << file_.string();
+    if (line > 0) os << ":" << line;
+    os << ": " << what;
+    throw InvalidInput(os.str());
+  }
+  [[noreturn]] void failKey(const std::string& key, const std::string& what) const {
+    fail("key '" + key + "': " + what, lines_.count(key) ? lines_.at(key) : 0);
+  }
+  bool has(const std::string& k) const { return nodes_.count(k) != 0; }
+
+  double number(const std::string& key, double def, double lo, double hi, const char* unit) {
+    used_.insert(key);
+    if (!has(key)) return def;
+    double v = 0;
+    try {
+      v = nodes_.at(key).as<double>();
+    } catch (const YAML::Exception&) {
+      failKey(key, "a number is expected");
+    }
+    if (!std::isfinite(v) || v < lo || v > hi) {
+      std::ostringstream os;
+      os << "value " << v << " is outside the plausible range [" << lo << ", " << hi << "] " << unit << " (check the units)";
+      failKey(key, os.str());
+    }
+    return v;
+  }
+  int integer(const std::string& key, int def, int lo, int hi) {
+    used_.insert(key);
+    if (!has(key)) return def;
+    int v = 0;
+    try {
+      v = nodes_.at(key).as<int>();
+    } catch (const YAML::Exception&) {
+      failKey(key, "an integer is expected");
+    }
+    if (v < lo || v > hi)
+      failKey(key, "value " + std::to_string(v) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    return v;
+  }
+  int oneOf(const std::string& key, int def, std::initializer_list<int> allowed) {
+    const int v = integer(key, def, -1'000'000, 1'000'000);
+    for (int a : allowed)
+      if (a == v) return v;
+    std::string list;
+    for (int a : allowed) list += (list.empty() ? "" : ", ") + std::to_string(a);
+    failKey(key, "value " + std::to_string(v) + " is not one of " + list);
+  }
+  bool boolean(const std::string& key, bool def) {
+    used_.insert(key);
+    if (!has(key)) return def;
+    try {
+      return nodes_.at(key).as<bool>();
+    } catch (const YAML::Exception&) {
+      failKey(key, "true or false is expected");
+    }
+  }
+  std::string text(const std::string& key, const std::string& def) {
+    used_.insert(key);
+    if (!has(key)) return def;
+    const YAML::Node& n = nodes_.at(key);
+    if (n.IsNull()) return {};
+    return n.as<std::string>();
+  }
+  void rejectUnknown() const {
+    for (const auto& [key, node] : nodes_)
+      if (!used_.count(key)) failKey(key, "unknown key (see runtime/live/include/furrow/live/robot_config.hpp)");
+  }
+
+ private:
+  fs::path file_;
+  std::map<std::string, YAML::Node> nodes_;
+  std::map<std::string, int> lines_;
+  std::set<std::string> used_;
+};
+
+}  // namespace
+
+RobotConfig loadRobotConfig(const fs::path& file) {
+  if (!fs::is_regular_file(file)) throw InvalidInput(file.string() + ": no such file");
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(file.string());
+  } catch (const YAML::Exception& e) {
+    throw InvalidInput(file.string() + ": not valid YAML: " + e.what());
+  }
+  Fields k(file, root);
+  RobotConfig c;
+  c.source = file;
+  c.name = k.text("name", file.stem().string());
+  c.mode = k.text("mode", c.mode);
+  if (c.mode != "vi" && c.mode != "loose" && c.mode != "tight") k.failKey("mode", "'" + c.mode + "' is not one of vi, loose, tight");
+  if (k.has("rig")) {
+    const fs::path r = k.text("rig", "");
+    if (r.empty()) k.failKey("rig", "empty path");
+    c.rig = r.is_absolute() ? r : file.parent_path() / r;
+  }
+  c.gnss.device = k.text("gnss.device", c.gnss.device);
+  c.gnss.baud = k.oneOf("gnss.baud", c.gnss.baud, {4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600});
+  c.gnss.rate_hz = k.number("gnss.rate_hz", c.gnss.rate_hz, 0.1, 100.0, "Hz");
+  c.gnss.latency_ms = k.number("gnss.latency_ms", c.gnss.latency_ms, 0.0, 1000.0, "ms");
+  c.imu.i2c = k.text("imu.i2c", c.imu.i2c);
+  c.imu.address = k.oneOf("imu.address", c.imu.address, {0x68, 0x69});
+  c.imu.gpio = k.text("imu.gpio", c.imu.gpio);
+  if (c.imu.gpio.find(':') == std::string::npos) k.failKey("imu.gpio", "'" + c.imu.gpio + "' is not chip:offset");
+  c.imu.rate_hz = k.number("imu.rate_hz", c.imu.rate_hz, 4.0, 1000.0, "Hz");
+  c.imu.gyro_dps = k.oneOf("imu.gyro_dps", c.imu.gyro_dps, {250, 500, 1000, 2000});
+  c.imu.accel_g = k.oneOf("imu.accel_g", c.imu.accel_g, {2, 4, 8, 16});
+  c.camera.left = k.text("camera.left", c.camera.left);
+  c.camera.right = k.text("camera.right", c.camera.right);
+  c.camera.sbs = k.boolean("camera.sbs", c.camera.sbs);
+  c.camera.width = k.integer("camera.width", c.camera.width, 16, 8192);
+  c.camera.height = k.integer("camera.height", c.camera.height, 16, 8192);
+  c.camera.fps = k.number("camera.fps", c.camera.fps, 1.0, 240.0, "Hz");
+  if (!c.camera.sbs && c.camera.right.empty() && k.has("camera.left"))
+    k.failKey("camera.right", "missing: two devices are needed unless camera.sbs is true");
+  c.queue.imu = k.integer("queue.imu", c.queue.imu, 16, 1'000'000);
+  c.queue.gnss = k.integer("queue.gnss", c.queue.gnss, 2, 100'000);
+  c.queue.stereo = k.integer("queue.stereo", c.queue.stereo, 1, 1000);
+  c.publish.nmea = k.text("publish.nmea", c.publish.nmea);
+  c.publish.nmea_talker = k.text("publish.nmea_talker", c.publish.nmea_talker);
+  if (c.publish.nmea_talker.size() != 2 || !std::isupper(static_cast<unsigned char>(c.publish.nmea_talker[0])) ||
+      !std::isupper(static_cast<unsigned char>(c.publish.nmea_talker[1])))
+    k.failKey("publish.nmea_talker", "two capital letters expected (GP, GN, ...)");
+  c.publish.geoid_sep_m = k.number("publish.geoid_sep_m", c.publish.geoid_sep_m, -120.0, 120.0, "m");
+  c.publish.udp_address = k.text("publish.udp_address", c.publish.udp_address);
+  in_addr a{};
+  if (inet_pton(AF_INET, c.publish.udp_address.c_str(), &a) != 1)
+    k.failKey("publish.udp_address", "'" + c.publish.udp_address + "' is not a numeric IPv4 address");
+  c.publish.udp_port = k.integer("publish.udp_port", c.publish.udp_port, 0, 65535);
+  c.publish.health_period_s = k.number("publish.health_period_s", c.publish.health_period_s, 0.1, 3600.0, "s");
+  c.hil.gnss_latency_ms = k.number("hil.gnss_latency_ms", c.hil.gnss_latency_ms, 0.0, 1000.0, "ms");
+  c.hil.start_delay_s = k.number("hil.start_delay_s", c.hil.start_delay_s, 0.0, 60.0, "s");
+  k.rejectUnknown();
+  return c;
+}
+
+}  // namespace furrow::live

@@ -1,0 +1,279 @@
+// Hardware-in-the-loop: the 20 s smoke sequence played in real time through the real driver
+// stack (gnss.nmea through a pty and io::SerialPort, the IMU through the MPU-9250 emulator and
+// the Mpu9250 driver, the PNGs as frame sources) into furrow::live::runLive, tight mode. The
+// published NMEA is read back on its pty with furrow's own serial transport and receiver, the
+// JSON lines on a UDP socket; then furrow-run itself is stopped with SIGTERM mid-run.
+#include <catch2/catch.hpp>
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+#include "furrow/drivers/gnss/receiver.hpp"
+#include "furrow/drivers/gnss/stream_lexer.hpp"
+#include "furrow/drivers/io/serial_port.hpp"
+#include "furrow/gnss/enu.hpp"
+#include "furrow/live/live_runtime.hpp"
+#include "furrow/live/robot_config.hpp"
+#include "slam_sequence.hpp"
+
+namespace fs = std::filesystem;
+using namespace furrow;
+
+namespace {
+
+struct UdpListener {
+  int fd = -1, port = 0;
+  UdpListener() {
+    fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+    REQUIRE(fd >= 0);
+    int big = 4 << 20;
+    setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &big, sizeof big);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0);
+    socklen_t len = sizeof a;
+    REQUIRE(::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0);
+    port = ntohs(a.sin_port);
+  }
+  ~UdpListener() { ::close(fd); }
+};
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// The GNSS fixes of the sequence (gnss.csv: t_ns, lat, lon, h, ...).
+std::vector<std::array<double, 3>> sequenceFixes(const fs::path& dir) {
+  std::ifstream in(dir / "gnss.csv");
+  std::vector<std::array<double, 3>> out;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream is(line);
+    std::string t, la, lo, h;
+    std::getline(is, t, ',');
+    std::getline(is, la, ',');
+    std::getline(is, lo, ',');
+    std::getline(is, h, ',');
+    out.push_back({std::stod(la), std::stod(lo), std::stod(h)});
+  }
+  return out;
+}
+
+live::RobotConfig hilConfig(int udp_port) {
+  live::RobotConfig rc = live::loadRobotConfig(fs::path(FURROW_SOURCE_DIR) / "configs/robot/rosario_like.yaml");
+  rc.publish.nmea = "pty";
+  rc.publish.udp_port = udp_port;
+  rc.publish.health_period_s = 1.0;
+  return rc;
+}
+
+}  // namespace
+
+TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, NMEA and UDP out", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_hil_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  UdpListener udp;
+
+  live::RunOptions o;
+  o.robot = hilConfig(udp.port);
+  o.hil_dir = seq;
+  o.out = out;
+  o.rig_tweak = [](slam::RigConfig& r) {  // as the SLAM tests: the smoke field is a few metres wide
+    r.gnss_align_min_spread_m = 1.5;
+    r.gnss_align_max_yaw_std_deg = 5.0;
+  };
+
+  // The consumer of the published NMEA: furrow's serial transport + receiver on the pty slave.
+  std::atomic<bool> done{false};
+  std::vector<drivers::gnss::Solution> read_back;
+  drivers::gnss::LexerStats pty_lexer;
+  std::thread consumer([&] {
+    std::string path;
+    while (!done && path.empty()) {
+      std::ifstream f(out / "nmea_pty");
+      std::getline(f, path);
+      if (path.empty()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    if (path.empty()) return;
+    drivers::io::SerialConfig sc;
+    sc.device = path;
+    sc.baud = 115200;
+    auto port = drivers::io::SerialPort::openLater(sc);
+    drivers::gnss::Receiver rx(port, [&](const drivers::gnss::Solution& s) { read_back.push_back(s); });
+    while (!done) rx.poll(50);
+    for (int i = 0; i < 5; ++i) rx.poll(20);  // what is still in the pty
+    rx.flush();
+    pty_lexer = rx.lexerStats();
+  });
+  // The UDP listener: count pose and health lines.
+  std::atomic<int> udp_poses{0}, udp_health{0};
+  std::string first_pose_line;
+  std::thread udp_thread([&] {
+    char b[65536];
+    while (!done) {
+      pollfd p{udp.fd, POLLIN, 0};
+      if (::poll(&p, 1, 50) != 1) continue;
+      const ssize_t n = ::recv(udp.fd, b, sizeof b, 0);
+      if (n <= 0) continue;
+      const std::string s(b, static_cast<std::size_t>(n));
+      if (s.rfind("{\"type\":\"pose\"", 0) == 0) {
+        if (udp_poses++ == 0) first_pose_line = s;
+      } else if (s.rfind("{\"type\":\"health\"", 0) == 0) {
+        ++udp_health;
+      }
+    }
+  });
+
+  const auto t0 = std::chrono::steady_clock::now();
+  live::RunReport r;
+  try {
+    r = live::runLive(o);
+  } catch (...) {
+    done = true;
+    consumer.join();
+    udp_thread.join();
+    throw;
+  }
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  done = true;
+  consumer.join();
+  udp_thread.join();
+  std::cout << "HIL report: " << live::reportJson(r) << "\n";
+
+  // ---- it ran in real time through the drivers, and shut down cleanly
+  CHECK(r.clean_shutdown);
+  CHECK_FALSE(r.stopped_by_signal);
+  CHECK(wall_s > 19.0);  // real time: a 20 s sequence takes at least 20 s (start delay 0.5 s)
+  CHECK(wall_s < 40.0);
+  CHECK(r.imu_driver.samples > 2700);  // 20 s at 142 Hz through the FIFO
+  CHECK(r.imu_driver.fifo_overflows == 0);
+  CHECK(r.imu_driver.bus_errors == 0);
+  CHECK(r.imu_samples == r.imu_driver.samples);
+  CHECK(r.gnss_epochs >= 95);          // 5 Hz for 20 s through the pty and the serial port
+  CHECK(r.gnss_checksum_failures == 0);
+  CHECK(r.hil_gnss_epochs_written >= 95);
+  CHECK(r.stereo_frames >= 290);       // 301 pairs in the sequence
+  // ---- no drops at nominal load
+  CHECK(r.imu_queue.dropped == 0);
+  CHECK(r.gnss_queue.dropped == 0);
+  CHECK(r.stereo_queue.dropped == 0);
+  CHECK(r.frames_without_imu == 0);
+  CHECK(r.imu_queue.high_water < r.imu_queue.capacity);
+  // ---- poses published, geo-referenced once GNSS aligned
+  CHECK(r.poses_published >= 250);
+  CHECK(r.geo_poses >= 100);
+  CHECK(r.slam.gnss_attached > 0);
+  CHECK(r.latency_ms.n == r.poses_published);
+  CHECK(r.latency_ms.median > 0.0);
+  CHECK(r.latency_ms.p99 < 2000.0);
+
+  // ---- published.nmea parses with furrow's lexer and assembler; positions are on the field
+  const std::string text = readFile(out / "published.nmea");
+  drivers::gnss::StreamLexer lexer;
+  std::vector<drivers::gnss::Solution> sols;
+  drivers::gnss::EpochAssembler assembler([&](const drivers::gnss::Solution& s) { sols.push_back(s); });
+  for (char c : text)
+    if (auto f = lexer.feed(static_cast<std::uint8_t>(c))) assembler.add(*f, 0);
+  assembler.flush();
+  CHECK(lexer.stats().nmea_checksum_failures == 0);
+  CHECK(lexer.stats().garbage_bytes == 0);
+  CHECK(r.nmea_sentences == lexer.stats().nmea_sentences);
+  CHECK(assembler.stats().parse_failures == 0);
+  std::size_t with_pos = 0;
+  const auto fixes = sequenceFixes(seq);
+  REQUIRE_FALSE(fixes.empty());
+  const gnss::LocalEnu enu(gnss::Geodetic{fixes[0][0], fixes[0][1], fixes[0][2]});
+  double worst_m = 0;
+  for (const auto& s : sols) {
+    if (!s.has_position) continue;
+    ++with_pos;
+    // within 3 m of some fix of the run (the receiver's DGPS σ is 0.5 m; the path is 12 m long)
+    const Vec3<double> p = enu.toEnu(gnss::Geodetic{s.fix.lat_deg, s.fix.lon_deg, s.fix.h_ellipsoid_m});
+    double best = 1e9;
+    for (const auto& f : fixes)
+      best = std::min(best, (enu.toEnu(gnss::Geodetic{f[0], f[1], f[2]}) - p).head<2>().norm());
+    worst_m = std::max(worst_m, best);
+  }
+  CHECK(with_pos == r.geo_poses);
+  CHECK(worst_m < 3.0);
+  std::cout << "HIL: " << with_pos << " published positions, farthest " << worst_m << " m from the nearest GNSS fix\n";
+
+  // ---- the pty consumer got the same stream
+  CHECK(pty_lexer.nmea_checksum_failures == 0);
+  CHECK(read_back.size() + 2 >= sols.size());
+  // ---- UDP
+  CHECK(udp_poses.load() + 5 >= static_cast<int>(r.poses_published));
+  CHECK(udp_health.load() >= 15);
+  CHECK(first_pose_line.find("\"tracking\":") != std::string::npos);
+  // ---- outputs flushed: the trajectory and the health log end with the summary
+  const std::string traj = readFile(out / "trajectory.tum");
+  CHECK(static_cast<std::uint64_t>(std::count(traj.begin(), traj.end(), '\n')) == r.poses_published + 1);
+  const std::string health = readFile(out / "health.jsonl");
+  REQUIRE(health.size() > 2);
+  const std::size_t last = health.rfind('\n', health.size() - 2);
+  CHECK(health.substr(last + 1).rfind("{\"event\":\"summary\"", 0) == 0);
+  CHECK(health.find("\"mode\":\"gnss_stereo_inertial\"") != std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run stops cleanly on SIGTERM with its outputs flushed", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path exe = fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "runtime/live/furrow-run";
+  REQUIRE(fs::exists(exe));
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_sigterm_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  const std::string config = std::string(FURROW_SOURCE_DIR) + "/configs/robot/rosario_like.yaml";
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    execl(exe.c_str(), exe.c_str(), "--config", config.c_str(), "--hil", seq.c_str(), "--duration", "60", "--out",
+          out.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(6));
+  REQUIRE(::kill(pid, SIGTERM) == 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  int status = 0;
+  pid_t w = 0;
+  while ((w = ::waitpid(pid, &status, WNOHANG)) == 0 && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20))
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  if (w == 0) {
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    FAIL("furrow-run did not stop within 20 s of SIGTERM");
+  }
+  const double stop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  CHECK(stop_s < 10.0);
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  const std::string health = readFile(out / "health.jsonl");
+  REQUIRE(health.size() > 2);
+  const std::size_t last = health.rfind('\n', health.size() - 2);
+  const std::string summary = health.substr(last + 1);
+  CHECK(summary.rfind("{\"event\":\"summary\"", 0) == 0);
+  CHECK(summary.find("\"stopped_by_signal\":true") != std::string::npos);
+  CHECK(summary.find("\"clean_shutdown\":true") != std::string::npos);
+  const std::string traj = readFile(out / "trajectory.tum");
+  CHECK(std::count(traj.begin(), traj.end(), '\n') > 20);  // ~5 s of poses, each line complete
+  CHECK(traj.back() == '\n');
+  fs::remove_all(out);
+}
