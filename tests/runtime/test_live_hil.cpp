@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -217,6 +218,24 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   CHECK(worst_m < 3.0);
   std::cout << "HIL: " << with_pos << " published positions, farthest " << worst_m << " m from the nearest GNSS fix\n";
 
+  // ---- gpsd's decoder (gpsd-clients) takes it as a receiver stream: fixes and attitude
+  if (fs::exists("/usr/bin/gpsdecode")) {
+    const fs::path js = out / "gpsdecode.json";
+    const std::string cmd = "/usr/bin/gpsdecode < '" + (out / "published.nmea").string() + "' > '" + js.string() + "' 2>&1";
+    CHECK(std::system(cmd.c_str()) == 0);
+    std::istringstream in(readFile(js));
+    std::string line;
+    std::size_t tpv_fix = 0, att = 0;
+    while (std::getline(in, line)) {
+      if (line.find("\"class\":\"TPV\"") != std::string::npos && line.find("\"lat\":") != std::string::npos) ++tpv_fix;
+      if (line.find("\"class\":\"ATT\"") != std::string::npos && line.find("\"heading\":") != std::string::npos) ++att;
+    }
+    std::cout << "gpsdecode: " << tpv_fix << " TPV fixes, " << att << " ATT headings\n";
+    CHECK(tpv_fix + 5 >= with_pos);
+    CHECK(att + 5 >= with_pos);
+  } else {
+    WARN("gpsdecode (gpsd-clients) not installed: gpsd check skipped");
+  }
   // ---- the pty consumer got the same stream
   CHECK(pty_lexer.nmea_checksum_failures == 0);
   CHECK(read_back.size() + 2 >= sols.size());
