@@ -445,10 +445,13 @@ RunReport runLive(const RunOptions& o) {
     gp.hdop = dq.hdop;
     if (!gp.has_position) gp.quality = NmeaQuality::kInvalid;
     const std::int64_t t_utc = utc.utcFromMono(f.t_ns);
-    const std::string sentences = formatPose(gp, t_utc, nmea_opt);
-    nmea_sink.write(sentences);
-    nmea_log.write(sentences);
-    for (char c : sentences) report.nmea_sentences += c == '\n';
+    // HIL: the sequence's UTC is not the system's; no sentence until GNSS gave the time
+    if (!o.hil_dir || utc.fromGnss()) {
+      const std::string sentences = formatPose(gp, t_utc, nmea_opt);
+      nmea_sink.write(sentences);
+      nmea_log.write(sentences);
+      for (char c : sentences) report.nmea_sentences += c == '\n';
+    }
     if (gp.quality != NmeaQuality::kInvalid) ++report.geo_poses;
     const TimeNs now = monotonicNowNs();
     const double lat_ms = static_cast<double>(now - exposure_ns) * 1e-6;
