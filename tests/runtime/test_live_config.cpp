@@ -1,0 +1,86 @@
+// The robot configuration of furrow-run: the shipped configs load, and bad keys, types, ranges
+// and unknown keys are refused with the file, line and key.
+#include <catch2/catch.hpp>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "furrow/common/error.hpp"
+#include "furrow/live/robot_config.hpp"
+
+namespace fs = std::filesystem;
+using furrow::live::loadRobotConfig;
+
+namespace {
+fs::path writeConfig(const std::string& text) {
+  const fs::path p = fs::temp_directory_path() / ("furrow_robot_" + std::to_string(::getpid()) + ".yaml");
+  std::ofstream(p) << text;
+  return p;
+}
+std::string errorOf(const std::string& text) {
+  const fs::path p = writeConfig(text);
+  try {
+    loadRobotConfig(p);
+  } catch (const furrow::InvalidInput& e) {
+    fs::remove(p);
+    return e.what();
+  }
+  fs::remove(p);
+  return {};
+}
+}  // namespace
+
+TEST_CASE("the shipped robot configs load", "[live][config]") {
+  const fs::path dir = fs::path(FURROW_SOURCE_DIR) / "configs/robot";
+  const auto a = loadRobotConfig(dir / "rosario_like.yaml");
+  CHECK(a.name == "rosario_like");
+  CHECK(a.mode == "tight");
+  REQUIRE(a.rig.has_value());
+  CHECK(fs::exists(*a.rig));
+  CHECK(a.camera.width == 672);
+  CHECK(a.publish.nmea == "pty");
+  const auto z = loadRobotConfig(dir / "zed_reach_mpu9250.yaml");
+  CHECK(z.camera.sbs);
+  CHECK(z.camera.width == 1280);
+  CHECK(z.camera.height == 720);
+  CHECK(z.camera.fps == 15.0);
+  CHECK(z.gnss.rate_hz == 5.0);
+  CHECK(z.imu.rate_hz == 200.0);
+  CHECK(z.imu.address == 0x68);
+}
+
+TEST_CASE("robot config defaults and validation", "[live][config]") {
+  CHECK(errorOf("mode: vi\n").empty());
+  const fs::path p = writeConfig("mode: loose\nqueue.imu: 500\n");
+  const auto c = loadRobotConfig(p);
+  fs::remove(p);
+  CHECK(c.mode == "loose");
+  CHECK(c.queue.imu == 500);
+  CHECK(c.queue.stereo == 4);
+  CHECK(c.gnss.baud == 115200);
+
+  std::string e = errorOf("mode: vi\ngnss.baudrate: 9600\n");
+  CHECK(e.find(":2: key 'gnss.baudrate': unknown key") != std::string::npos);
+  e = errorOf("imu.rate_hz: 5000\n");
+  CHECK(e.find("key 'imu.rate_hz': value 5000 is outside the plausible range [4, 1000] Hz") != std::string::npos);
+  e = errorOf("gnss.baud: 12345\n");
+  CHECK(e.find("key 'gnss.baud': value 12345 is not one of") != std::string::npos);
+  e = errorOf("mode: fast\n");
+  CHECK(e.find("key 'mode': 'fast' is not one of vi, loose, tight") != std::string::npos);
+  e = errorOf("publish.udp_address: localhost\n");
+  CHECK(e.find("not a numeric IPv4 address") != std::string::npos);
+  e = errorOf("queue.stereo: many\n");
+  CHECK(e.find("key 'queue.stereo': an integer is expected") != std::string::npos);
+  e = errorOf("camera.left: /dev/video0\n");
+  CHECK(e.find("key 'camera.right': missing") != std::string::npos);
+  e = errorOf("gnss:\n  baud: 9600\n");
+  CHECK(e.find("keys are flat") != std::string::npos);
+  e = errorOf("mode: vi\nmode: tight\n");
+  CHECK(e.find("appears twice") != std::string::npos);
+  e = errorOf("publish.nmea_talker: gp\n");
+  CHECK(e.find("two capital letters") != std::string::npos);
+  e = errorOf("imu.gpio: 17\n");
+  CHECK(e.find("is not chip:offset") != std::string::npos);
+}
