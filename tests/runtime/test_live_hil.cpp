@@ -238,6 +238,7 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   }
   // ---- the pty consumer got the same stream
   CHECK(pty_lexer.nmea_checksum_failures == 0);
+  CHECK(r.nmea_dropped_bytes == 0);  // the consumer kept up: nothing held back or dropped
   CHECK(read_back.size() + 2 >= sols.size());
   // ---- UDP
   CHECK(udp_poses.load() + 5 >= static_cast<int>(r.poses_published));

@@ -97,17 +97,29 @@ class NmeaSink {
   ~NmeaSink() {
     if (fd_ >= 0) ::close(fd_);
   }
+  /// Sentences are never cut: the rest of a partly written one is kept and sent first next
+  /// time; while it cannot go, new sentences are dropped whole (counted).
   void write(const std::string& s) {
     if (fd_ < 0) return;
+    if (!tail_.empty()) {
+      const ssize_t w = ::write(fd_, tail_.data(), tail_.size());
+      if (w > 0) tail_.erase(0, static_cast<std::size_t>(w));
+      if (!tail_.empty()) {
+        dropped_bytes_ += s.size();
+        return;
+      }
+    }
     const ssize_t w = ::write(fd_, s.data(), s.size());
-    if (w < static_cast<ssize_t>(s.size())) dropped_bytes_ += s.size() - static_cast<std::size_t>(std::max<ssize_t>(w, 0));
+    const std::size_t done = static_cast<std::size_t>(std::max<ssize_t>(w, 0));
+    if (done == 0) dropped_bytes_ += s.size();
+    else if (done < s.size()) tail_ = s.substr(done);
   }
   const std::string& ptyPath() const { return pty_path_; }
   std::uint64_t droppedBytes() const { return dropped_bytes_; }
 
  private:
   int fd_ = -1;
-  std::string pty_path_;
+  std::string pty_path_, tail_;
   std::uint64_t dropped_bytes_ = 0;
 };
 
@@ -177,7 +189,7 @@ std::string reportJson(const RunReport& r) {
          std::to_string(r.gnss_fixes) + ",\"stereo_frames\":" + std::to_string(r.stereo_frames) +
          ",\"frames_without_imu\":" + std::to_string(r.frames_without_imu) + ",\"poses_published\":" +
          std::to_string(r.poses_published) + ",\"geo_poses\":" + std::to_string(r.geo_poses) + ",\"nmea_sentences\":" +
-         std::to_string(r.nmea_sentences) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
+         std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
          std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
          queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + "},\"latency_ms\":{\"n\":" +
          std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) + ",\"p99\":" +
@@ -610,6 +622,7 @@ RunReport runLive(const RunOptions& o) {
     if (!imu_error.empty()) log.write(slam::JsonLine("imu_error").add("what", imu_error));
   }
   if (nmea_player) report.hil_gnss_epochs_written = nmea_player->epochsWritten();
+  report.nmea_dropped_bytes = nmea_sink.droppedBytes();
   report.udp_sent = udp ? udp->sent() : 0;
   report.udp_failed = udp ? udp->failed() : 0;
   report.slam = slam.stats();

@@ -47,6 +47,7 @@ struct RunReport {
   std::uint64_t poses_published = 0;      ///< frames with a pose (trajectory.tum lines)
   std::uint64_t geo_poses = 0;            ///< poses published with a position (NMEA quality > 0)
   std::uint64_t nmea_sentences = 0;
+  std::uint64_t nmea_dropped_bytes = 0;   ///< NMEA the pty/device consumer did not take (whole sentences)
   std::uint64_t udp_sent = 0, udp_failed = 0;
   QueueStats imu_queue, gnss_queue, stereo_queue;
   Percentiles latency_ms;                 ///< exposure → publication over the whole run [ms]
