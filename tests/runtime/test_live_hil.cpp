@@ -252,6 +252,18 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   const std::size_t last = health.rfind('\n', health.size() - 2);
   CHECK(health.substr(last + 1).rfind("{\"event\":\"summary\"", 0) == 0);
   CHECK(health.find("\"mode\":\"gnss_stereo_inertial\"") != std::string::npos);
+
+  // ---- accuracy: the live trajectory (stamps mapped back to the sequence's time) against the
+  // ground truth, next to the deterministic offline run of the same SLAM on the same sequence
+  const eval::Trajectory live_traj = eval::readTrajectory((out / "trajectory.tum").string(), eval::Format::kTum);
+  REQUIRE(live_traj.size() == r.poses_published);
+  const double live_ate = eval::computeApe(slamtest::groundTruth(), live_traj, eval::ApeOptions{}).stats.rmse;
+  const slamtest::Run offline = slamtest::run(slam::FusionMode::kTight, {}, o.rig_tweak);
+  const double offline_ate = slamtest::ate(offline.traj);
+  std::cout << "HIL ATE " << live_ate << " m, offline (deterministic) ATE " << offline_ate << " m, ratio "
+            << live_ate / offline_ate << "\n";
+  CHECK(std::isfinite(live_ate));
+  CHECK(live_ate < std::max(1.5 * offline_ate, offline_ate + 0.05));
   fs::remove_all(out);
 }
 

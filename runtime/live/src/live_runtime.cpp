@@ -262,11 +262,13 @@ RunReport runLive(const RunOptions& o) {
   imu_cfg.accel_range = static_cast<drivers::imu::AccelRange>(rc.imu.accel_g == 2 ? 0 : rc.imu.accel_g == 4 ? 1 : rc.imu.accel_g == 8 ? 2 : 3);
   const TimeNs gnss_latency_ns = static_cast<TimeNs>(rc.gnss.latency_ms * 1e6);
   TimeNs end_mono = o.duration_s > 0 ? t_start + static_cast<TimeNs>(o.duration_s * 1e9) : std::numeric_limits<TimeNs>::max();
+  std::optional<HilClock> hil_clock;
   if (o.hil_dir) {
     const fs::path& d = *o.hil_dir;
     HilClock clock;
     clock.seq0_ns = sequenceStartNs(d);
     clock.mono0_ns = t_start + static_cast<TimeNs>(rc.hil.start_delay_s * 1e9);
+    hil_clock = clock;
     const TimeNs to_seq = o.duration_s > 0 ? clock.toSeq(end_mono) : std::numeric_limits<TimeNs>::max();
     nmea_player = std::make_unique<NmeaPtyPlayer>(loadNmeaEpochs(d / "gnss.nmea", clock.seq0_ns), clock,
                                                   static_cast<TimeNs>(rc.hil.gnss_latency_ms * 1e6), rc.gnss.baud);
@@ -416,7 +418,7 @@ RunReport runLive(const RunOptions& o) {
   slam.on_frame = [&](const slam::FramePose& f) {
     last_tracking = trackingName(f.tracking);
     if (f.tracking == slam::TrackingState::kWaitingForImu || !f.state.allFinite()) return;
-    traj.write(tumLine(f.t_ns, f.state.T_W_B));
+    traj.write(tumLine(hil_clock ? hil_clock->toSeq(f.t_ns) : f.t_ns, f.state.T_W_B));
     ++report.poses_published;
     GeoPose gp;
     gp.t_ns = f.t_ns;

@@ -11,7 +11,9 @@
 /// (see hil.hpp); live mode opens the configured devices (serial GNSS, I2C + GPIO MPU-9250,
 /// V4L2 cameras; rectified rigs only).
 ///
-/// Outputs in `out` (created): trajectory.tum (T_W_B per published frame, flushed per line),
+/// Outputs in `out` (created): trajectory.tum (T_W_B per published frame, flushed per line;
+/// stamps on CLOCK_MONOTONIC, in HIL mode mapped back to the sequence's time so that it compares
+/// with the sequence's ground truth and with `furrow-slam` on the same sequence),
 /// published.nmea (every NMEA sentence published), health.jsonl (health lines, then a
 /// "summary" line), run.jsonl (the SLAM's log), nmea_pty (slave path when publish.nmea is "pty").
 #include <atomic>
