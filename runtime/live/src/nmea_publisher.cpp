@@ -75,7 +75,7 @@ std::string angleField(double deg) {
   if (a < 0) a += 360.0;
   long long c = std::llround(a * 100.0);
   if (c >= 36000) c -= 36000;
-  char b[16];
+  char b[48];
   std::snprintf(b, sizeof b, "%lld.%02lld", c / 100, c % 100);
   return b;
 }
