@@ -309,3 +309,27 @@ TEST_CASE("furrow-run stops cleanly on SIGTERM with its outputs flushed", "[live
   CHECK(traj.back() == '\n');
   fs::remove_all(out);
 }
+
+TEST_CASE("furrow-run HIL: a dead IMU stops the pose output and the health line says why", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_noimu_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  live::RunOptions o;
+  o.robot = hilConfig(0);
+  o.robot.publish.nmea = "";
+  o.hil_dir = seq;
+  o.out = out;
+  o.duration_s = 4.0;
+  o.hil_imu_tweak = [](drivers::imu::Mpu9250Emulator& chip) { chip.who_am_i = 0x00; };  // not an MPU-9250: init fails
+  const live::RunReport r = live::runLive(o);
+  CHECK(r.clean_shutdown);
+  CHECK(r.imu_samples == 0);
+  CHECK(r.poses_published == 0);  // no pose without IMU
+  CHECK(r.stereo_frames == 0);    // never fed: the IMU never covered a frame
+  CHECK(r.frames_without_imu >= 30);  // ~4 s of 15 Hz minus the start delay and the 0.5 s wait
+  CHECK(r.gnss_epochs >= 15);     // the other readers went on
+  const std::string health = readFile(out / "health.jsonl");
+  CHECK(health.find("\"mode\":\"no_imu: pose not published\"") != std::string::npos);
+  CHECK(readFile(out / "run.jsonl").find("\"event\":\"imu_error\"") != std::string::npos);
+  fs::remove_all(out);
+}

@@ -276,6 +276,7 @@ RunReport runLive(const RunOptions& o) {
     emulator = std::make_unique<drivers::imu::Mpu9250Emulator>(drivers::imu::Mpu9250Emulator::ClockMode::kMonotonic);
     emulator->record_sample_times = false;
     emulator->setPlayback(loadImuPlayback(d, clock, clock.seq0_ns, to_seq));
+    if (o.hil_imu_tweak) o.hil_imu_tweak(*emulator);
     // the chip's rate is the sequence's (the playback's stamps define the instants)
     if (rig.imu_rate_hz > 0) imu_cfg.rate_hz = std::clamp(rig.imu_rate_hz, 4.0, 1000.0);
     auto l = std::make_unique<PngFrameSource>(d, "cam0", clock, clock.seq0_ns, to_seq);
@@ -581,8 +582,12 @@ RunReport runLive(const RunOptions& o) {
       cam_rate.add(monotonicNowNs());
       pending.push_back(std::move(*st));
       if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
-        pending.pop_front();  // the SLAM fell behind the camera: drop the oldest (counted)
-        ++frames_dropped_stale;
+        // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
+        // behind the camera
+        const bool covered = last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= pending.front().images.t_ns;
+        if (covered) ++frames_dropped_stale;
+        else ++report.frames_without_imu;
+        pending.pop_front();
       }
     }
     while (!pending.empty()) {

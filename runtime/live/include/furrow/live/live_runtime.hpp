@@ -23,6 +23,7 @@
 #include <string>
 
 #include "furrow/drivers/imu/mpu9250.hpp"
+#include "furrow/drivers/imu/mpu9250_emulator.hpp"
 #include "furrow/slam/config.hpp"
 #include "furrow/slam/system.hpp"
 
@@ -41,6 +42,8 @@ struct RunOptions {
   bool verbose = false;             ///< health lines on stderr too
   /// HIL: the rig changed before the SLAM starts (tests relax alignment thresholds).
   std::function<void(slam::RigConfig&)> rig_tweak;
+  /// HIL: changes the emulated MPU-9250 before the driver opens it (fault injection in tests).
+  std::function<void(drivers::imu::Mpu9250Emulator&)> hil_imu_tweak;
 };
 
 struct RunReport {
