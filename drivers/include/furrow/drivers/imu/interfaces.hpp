@@ -2,7 +2,7 @@
 /// @file
 /// Small interfaces the IMU driver talks through: a register bus (I2C) and a source of
 /// data-ready edge events (GPIO). Linux implementations in `linux_transport.hpp`; tests use an
-/// emulated chip.
+/// emulated chip (`mpu9250_emulator.hpp`, also the HIL mode of furrow-run).
 
 #include <cstdint>
 #include <span>
