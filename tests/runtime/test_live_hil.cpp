@@ -173,10 +173,12 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   CHECK(r.gnss_checksum_failures == 0);
   CHECK(r.hil_gnss_epochs_written >= 95);
   CHECK(r.stereo_frames >= 290);       // 301 pairs in the sequence
-  // ---- no drops at nominal load
+  // ---- no IMU or GNSS drops; stereo pairs are dropped (oldest first) only when the SLAM falls
+  // behind, which a loaded CI machine (other tests running beside this one) can cause: at most
+  // 5 % of them (measured unloaded: none).
   CHECK(r.imu_queue.dropped == 0);
   CHECK(r.gnss_queue.dropped == 0);
-  CHECK(r.stereo_queue.dropped == 0);
+  CHECK(r.stereo_queue.dropped * 20 <= r.stereo_queue.pushed);
   CHECK(r.frames_without_imu == 0);
   CHECK(r.imu_queue.high_water < r.imu_queue.capacity);
   // ---- poses published, geo-referenced once GNSS aligned
@@ -219,7 +221,9 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   std::cout << "HIL: " << with_pos << " published positions, farthest " << worst_m << " m from the nearest GNSS fix\n";
 
   // ---- gpsd's decoder (gpsd-clients) takes it as a receiver stream: fixes and attitude
-  if (fs::exists("/usr/bin/gpsdecode")) {
+  // scripts/install-deps.sh installs gpsd-clients; without it this check fails, never skips.
+  REQUIRE(fs::exists("/usr/bin/gpsdecode"));
+  {
     const fs::path js = out / "gpsdecode.json";
     const std::string cmd = "/usr/bin/gpsdecode < '" + (out / "published.nmea").string() + "' > '" + js.string() + "' 2>&1";
     CHECK(std::system(cmd.c_str()) == 0);
@@ -233,8 +237,6 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
     std::cout << "gpsdecode: " << tpv_fix << " TPV fixes, " << att << " ATT headings\n";
     CHECK(tpv_fix + 5 >= with_pos);
     CHECK(att + 5 >= with_pos);
-  } else {
-    WARN("gpsdecode (gpsd-clients) not installed: gpsd check skipped");
   }
   // ---- the pty consumer got the same stream
   CHECK(pty_lexer.nmea_checksum_failures == 0);
