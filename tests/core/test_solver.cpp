@@ -1,7 +1,8 @@
 // The sparse Levenberg-Marquardt solver with Schur complement: recovery of synthetic stereo BA
 // and a visual-inertial-like problem (float and double), step-for-step agreement with a dense
 // normal-equation LM, robustness to gross outliers with Huber, every stopping rule, failure
-// handling (never a NaN state), determinism, per-residual χ² and re-solving, bad input.
+// handling (never a NaN state), determinism, per-residual χ² and re-solving, bad input,
+// marginal covariances against the dense inverse of JᵀJ.
 #include <catch2/catch.hpp>
 
 #include <cstring>
@@ -72,6 +73,7 @@ struct ViProblem {
   SO3<T> R_g_true, R_g;
   Problem<T> problem;
   std::vector<BlockId> pid, vid, bid, lid;
+  BlockId gid = -1;
   ViProblem(unsigned seed, double noise) {
     std::mt19937 gen(seed);
     std::normal_distribution<double> nd(0.0, 1.0);
@@ -99,7 +101,7 @@ struct ViProblem {
       vid.push_back(problem.addVector3(&v[i]));
       bid.push_back(problem.addVector3(&b[i]));
     }
-    const BlockId gid = problem.addRotation(&R_g);
+    gid = problem.addRotation(&R_g);
     for (auto& p : lm) lid.push_back(problem.addLandmark(&p));
     problem.setFixed(pid[0]);
     const Mat3<T> I3 = Mat3<T>::Identity();
@@ -349,6 +351,90 @@ TEMPLATE_TEST_CASE("Schur LM matches a dense normal-equation LM step for step", 
     // final state equal: compare the ambient state written back with the dense one
     const auto x = p->userState();
     CHECK(relErr(x, x_dense) < (std::is_same_v<T, float> ? 1e-3 : 1e-8));
+  }
+}
+
+// Columns of block b in the tangent ordering of Problem::plus / evaluate, found by probing.
+template <typename T>
+std::vector<int> tangentColumns(Problem<T>& p, BlockId b) {
+  const auto x = p.userState();
+  int off = 0;
+  for (BlockId i = 0; i < b; ++i) off += ambientDim(p.manifold(i));
+  const int ad = ambientDim(p.manifold(b)), n = p.tangentDim();
+  std::vector<int> cols;
+  typename Problem<T>::VectorX d, out;
+  for (int k = 0; k < n; ++k) {
+    d.setZero(n);
+    d[k] = T(1e-2);
+    p.plus(x, d, out);
+    // (x ⊕ 0 may differ from x in the last bits of a quaternion: a threshold, not > 0)
+    if ((out.segment(off, ad) - x.segment(off, ad)).norm() > T(1e-4)) cols.push_back(k);
+  }
+  return cols;
+}
+
+// Σ_b from the dense Gauss-Newton matrix (JᵀJ)⁻¹ at the problem's current state, in double.
+template <typename T>
+Eigen::MatrixXd denseMarginal(Problem<T>& p, BlockId b) {
+  typename Problem<T>::MatrixX J;
+  REQUIRE(p.evaluate(p.userState(), nullptr, nullptr, &J));
+  const Eigen::MatrixXd Jd = J.template cast<double>();
+  const Eigen::MatrixXd Sigma = (Jd.transpose() * Jd).inverse();
+  const std::vector<int> c = tangentColumns(p, b);
+  REQUIRE(c.size() == static_cast<std::size_t>(tangentDim(p.manifold(b))));
+  Eigen::MatrixXd out(c.size(), c.size());
+  for (std::size_t i = 0; i < c.size(); ++i)
+    for (std::size_t j = 0; j < c.size(); ++j) out(i, j) = Sigma(c[i], c[j]);
+  return out;
+}
+
+TEMPLATE_TEST_CASE("marginal covariances are the blocks of the inverse Gauss-Newton matrix", "[solver]", float,
+                   double) {
+  using T = TestType;
+  using MatrixX = typename LevenbergMarquardt<T>::MatrixX;
+  const double tol = std::is_same_v<T, float> ? 2e-3 : 1e-8;
+  auto check = [&](Problem<T>& p, LevenbergMarquardt<T>& lm, const std::vector<BlockId>& blocks) {
+    std::vector<MatrixX> cov;
+    REQUIRE(lm.marginalCovariances(p, blocks, cov));
+    REQUIRE(cov.size() == blocks.size());
+    for (std::size_t k = 0; k < blocks.size(); ++k) {
+      const Eigen::MatrixXd ref = denseMarginal(p, blocks[k]);
+      const Eigen::MatrixXd got = cov[k].template cast<double>();
+      INFO("block " << blocks[k] << "\n" << got << "\nref\n" << ref);
+      CHECK((got - ref).norm() <= tol * ref.norm());
+      CHECK((got - got.transpose()).norm() <= tol * ref.norm());
+    }
+  };
+  SECTION("stereo BA with Huber, converged and stopped at the iteration limit after an accepted step") {
+    for (int max_it : {50, 2}) {
+      StereoProblem<T> sp(4, 25, 11u, 0.15, 0.4, 1.0, Loss<T>::huber(T(1.5)));
+      Options o;
+      o.max_iterations = max_it;
+      if (max_it == 2) o.gradient_tolerance = o.step_tolerance = o.function_tolerance = 0;
+      LevenbergMarquardt<T> lm(o);
+      const Summary s = lm.solve(sp.problem);
+      INFO("max_iterations " << max_it << " status " << toString(s.status));
+      REQUIRE(isUsable(s.status));
+      if (max_it == 2) REQUIRE((s.status == Status::kMaxIterations && s.trace.back().accepted));
+      check(sp.problem, lm, {sp.cams[1], sp.cams[3]});
+      // fixed blocks and landmarks have no marginal here
+      std::vector<MatrixX> cov;
+      CHECK_FALSE(lm.marginalCovariances(sp.problem, {sp.cams[0]}, cov));
+      CHECK_FALSE(lm.marginalCovariances(sp.problem, {sp.cams[1], sp.pts[0]}, cov));
+      CHECK(cov.empty());
+    }
+  }
+  SECTION("visual-inertial-like problem: poses, vectors and a rotation") {
+    ViProblem<T> vi(5u, 2.0);
+    LevenbergMarquardt<T> lm;
+    REQUIRE(isUsable(lm.solve(vi.problem).status));
+    check(vi.problem, lm, {vi.pid[2], vi.vid[3], vi.bid[1], vi.gid, vi.pid.back()});
+  }
+  SECTION("no solve, no marginal") {
+    StereoProblem<T> sp(3, 10, 3u, 0.1, 0.2, 1.0);
+    LevenbergMarquardt<T> lm;
+    std::vector<MatrixX> cov;
+    CHECK_FALSE(lm.marginalCovariances(sp.problem, {sp.cams[1]}, cov));
   }
 }
 

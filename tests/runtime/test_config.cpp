@@ -80,4 +80,10 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
                     Catch::Contains("twice"));
   // malformed YAML
   CHECK_THROWS_AS(slam::loadRigConfig(variant("yaml", "Camera.fps: 15", "Camera.fps: [15")), InvalidInput);
+  // R_A0W refit: 0 (held) or a growth factor of at least 1.05
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("regrow", "Camera.fps: 15", "Camera.fps: 15\nGNSS.realign_growth: 1.01")),
+                    Catch::Contains("GNSS.realign_growth"));
+  CHECK(slam::loadRigConfig(variant("regrow_ok", "Camera.fps: 15", "Camera.fps: 15\nGNSS.realign_growth: 1.25"))
+            .gnss_realign_growth == 1.25);
+  CHECK(slam::loadRigConfig(variant("regrow_def", "Camera.fps: 15", "Camera.fps: 15")).gnss_realign_growth == 0.0);
 }

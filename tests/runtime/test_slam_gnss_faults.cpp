@@ -51,7 +51,7 @@ void earlyAlignment(slam::RigConfig& rig) {
 
 /// Runs the sequence with its fixes through `filter`; events after `until_t_ns` are not fed.
 FaultRun runWith(slam::FusionMode mode, const FixFilter& filter,
-                 TimeNs until_t_ns = std::numeric_limits<TimeNs>::max()) {
+                 TimeNs until_t_ns = std::numeric_limits<TimeNs>::max(), const RigTweak& tweak = {}) {
   FaultRun f;
   f.run = run(mode, [&](slam::System& sys, const slam::SensorEvent& e) {
     if (slam::eventTime(e) > until_t_ns) return;
@@ -67,7 +67,10 @@ FaultRun runWith(slam::FusionMode mode, const FixFilter& filter,
       if (!f.aligned_t_ns && sys.geoReference()) f.aligned_t_ns = st->t_ns;
       if (!f.imu_init_t_ns && sys.stats().imu_initialised) f.imu_init_t_ns = st->t_ns;
     }
-  }, earlyAlignment);
+  }, [&](slam::RigConfig& rig) {
+    earlyAlignment(rig);
+    if (tweak) tweak(rig);
+  });
   return f;
 }
 
@@ -199,6 +202,31 @@ TEST_CASE("GNSS faults: a 300 m jump of a few fixes is gated and does not move t
   CHECK(dev < 0.15);
   REQUIRE(f.run.geo.has_value());
   CHECK((f.run.geo->T_E_W.translation() - clean.geo->T_E_W.translation()).norm() < 1e-9);  // held after alignment
+  checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: R_A0W refitted on all pairs (GNSS.realign_growth) through a 300 m jump",
+          "[slam][gnss][bad-input][realign]") {
+  int jumped = 0;
+  const FaultRun f = runWith(
+      slam::FusionMode::kTight,
+      [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+        if (aligned && in.t_ns > *aligned + 1'000'000'000 && jumped < 5) {
+          ++jumped;
+          return std::vector<gnss::Fix>{shifted(in, Vec3<double>(300.0, 0.0, 0.0))};
+        }
+        return std::vector<gnss::Fix>{in};
+      },
+      std::numeric_limits<TimeNs>::max(), [](slam::RigConfig& rig) { rig.gnss_realign_growth = 1.1; });
+  REQUIRE(jumped == 5);
+  REQUIRE(f.run.geo.has_value());
+  const Run& clean = cleanTightRun().run;
+  // Refitted (not held as in the fault-free run), without the jumped fixes bending the fit: the
+  // geo-reference moves by centimetres, where 5 of about 60 pairs 300 m off would move it metres.
+  const double d = (f.run.geo->T_E_W.translation() - clean.geo->T_E_W.translation()).norm();
+  INFO("geo-reference moved " << d << " m from the held one");
+  CHECK(d > 1e-6);
+  CHECK(d < 0.5);
   checkIntact(f.run);
 }
 

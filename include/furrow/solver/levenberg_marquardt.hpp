@@ -173,6 +173,7 @@ class LevenbergMarquardt {
     auto cpuSince = [](double c0) { return detail::threadSeconds() - c0; };
     const double c_start = detail::threadSeconds();
     Summary sum;
+    solved_ = lin_at_x_ = false;
     sum.trace.reserve(static_cast<std::size_t>(std::max(0, opt_.max_iterations)));
 
     // ---- setup: state, structure, buffers --------------------------------------------------
@@ -213,6 +214,9 @@ class LevenbergMarquardt {
     double t0 = detail::threadSeconds();
     const bool lin_ok = linearize(p, p.x_.data(), F, true, false, &sum.excluded_residuals);
     sum.time_linearize_s += cpuSince(t0);
+    excluded_ = sum.excluded_residuals;
+    lin_at_x_ = lin_ok;
+    solved_ = lin_ok;
     sum.initial_cost = sum.final_cost = F;
     if (!lin_ok) return finish(p, sum, Status::kNonFinite, t_start);
     double gmax = gradientMaxNorm();
@@ -296,6 +300,7 @@ class LevenbergMarquardt {
         rec.accepted = true;
         ++sum.accepted_steps;
         std::swap(p.x_, x_cand_);
+        lin_at_x_ = cand_lin;  // the linearisation in H_ is the candidate's, or still the old x's
         const double dF = F - F_new;
         const double F_old = F;
         F = F_new;
@@ -316,6 +321,7 @@ class LevenbergMarquardt {
           const bool relin_ok = linearize(p, p.x_.data(), F_lin, false, sum.excluded_residuals == 0, nullptr);
           sum.time_linearize_s += cpuSince(t0);
           if (!relin_ok) return finish(p, sum, Status::kNonFinite, t_start);
+          lin_at_x_ = true;
         }
         gmax = gradientMaxNorm();
         fresh = true;
@@ -328,6 +334,41 @@ class LevenbergMarquardt {
         if (lambda > opt_.max_lambda) return finish(p, sum, Status::kDampingLimit, t_start);
       }
     }
+  }
+
+  /// Marginal covariances, after `solve`, of free non-landmark blocks (poses, rotations,
+  /// vectors) at the final state: Σ_b = [S⁻¹]_bb, with S = H_rr − H_rl H_ll⁻¹ H_lr the
+  /// undamped Schur complement of the Gauss-Newton matrix H = J̃ᵀJ̃ (whitened, robust-
+  /// corrected Jacobian, landmarks eliminated), in the tangent of each block (cost.hpp).
+  /// From S = UᵀU (Cholesky): Σ_b = YᵀY with Uᵀ Y = E_b, E_b the block's identity columns.
+  /// The final state is re-linearised only if the solve stopped right after an accepted step
+  /// at the iteration limit. False (cov cleared) when no solve ran, a block is fixed or a
+  /// landmark, or S or a landmark's H_ll is not positive definite. Allocates.
+  bool marginalCovariances(Problem<T>& p, const std::vector<BlockId>& blocks, std::vector<MatrixX>& cov) {
+    cov.clear();
+    if (!solved_) return false;
+    const detail::Structure& s = p.structure_;
+    for (BlockId b : blocks)
+      if (b < 0 || b >= static_cast<BlockId>(s.col.size()) || s.col[std::size_t(b)] < 0) return false;
+    if (!lin_at_x_) {
+      double F = 0;
+      if (!linearize(p, p.x_.data(), F, false, excluded_ == 0, nullptr)) return false;
+      lin_at_x_ = true;
+    }
+    Summary scratch;
+    if (!solveDamped(T(0), s, scratch)) return false;  // S_ now holds U (upper triangle)
+    for (BlockId b : blocks) {
+      const int c = s.col[std::size_t(b)], d = tangentDim(p.blocks_[std::size_t(b)].manifold);
+      MatrixX Y = MatrixX::Zero(nr_, d);
+      Y.block(c, 0, d, d).setIdentity();
+      S_.template triangularView<Eigen::Upper>().transpose().solveInPlace(Y);
+      if (!Y.allFinite()) {
+        cov.clear();
+        return false;
+      }
+      cov.push_back(Y.transpose() * Y);
+    }
+    return true;
   }
 
  private:
@@ -534,6 +575,9 @@ class LevenbergMarquardt {
 
   Options opt_;
   int nr_ = 0, nl_ = 0, nc_ = 0;
+  bool solved_ = false;     // a solve linearised the problem (marginalCovariances may run)
+  bool lin_at_x_ = false;   // H_, V_, W_ are the linearisation at the final state p.x_
+  int excluded_ = 0;        // residuals excluded by the solve's first linearisation
   MatrixX H_, S_, Sc_;
   std::vector<int> full_of_, slot_cc_;
   VectorX g_, b_, Dr_, dr_;

@@ -236,6 +236,9 @@ RigConfig loadRigConfig(const fs::path& file) {
   }
   cfg.gnss_align_min_spread_m = k.number("GNSS.align_min_spread_m", 8.0, 0.0, 1000.0, "m");
   cfg.gnss_align_max_yaw_std_deg = k.number("GNSS.align_max_yaw_std_deg", 0.5, 0.01, 45.0, "deg");
+  cfg.gnss_realign_growth = k.number("GNSS.realign_growth", 0.0, 0.0, 10.0, "");
+  if (cfg.gnss_realign_growth > 0 && cfg.gnss_realign_growth < 1.05)
+    k.failKey("GNSS.realign_growth", "expected 0 (held) or a growth factor of at least 1.05");
   cfg.gnss_bias_state = k.integer("GNSS.bias_state", 0, 0, 1) == 1;
 
   cfg.cam_time_offset_ns = static_cast<TimeNs>(k.number("Clock.cam_offset_ns", 0.0, -1e9, 1e9, "ns"));

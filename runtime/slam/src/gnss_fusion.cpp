@@ -73,6 +73,9 @@ void GnssFusion::onKeyframe(Map& m, int kf) {
   }
   MapState& s = maps_.back();
   if (s.anchored && !s.aligned) tryAlign(m);
+  else if (s.aligned && opt_.realign_growth > 1.0 &&
+           static_cast<double>(s.attached.size()) >= opt_.realign_growth * static_cast<double>(s.aligned_pairs))
+    tryAlign(m);
 }
 
 void GnssFusion::attach(Map& m, int kf, const gnss::Fix& fix) {
@@ -111,7 +114,7 @@ void GnssFusion::tryAlign(const Map& m) {
   }
   gnss::AlignmentConfig cfg = opt_.alignment;
   // The paper aligns on the first 20; when they do not observe the rotation, wait and use all.
-  cfg.n_pairs = static_cast<int>(s.attached.size()) > need ? 0 : need;
+  cfg.n_pairs = s.aligned || static_cast<int>(s.attached.size()) > need ? 0 : need;
   // Outliers (multipath, a jump) would bend the fit and every residual after it, and inflate
   // the yaw σ estimated from the residuals until the alignment is refused for ever. So the
   // pair of largest innovation χ² is dropped and the fit repeated (without the yaw test) while
@@ -158,12 +161,25 @@ void GnssFusion::tryAlign(const Map& m) {
     }
     kept.erase(kept.begin() + static_cast<std::ptrdiff_t>(worst_at));
   }
+  if (!a.ok && s.aligned) {
+    s.aligned_pairs = s.attached.size();  // retried after the next growth
+    ctx_.log_line(JsonLine("gnss_realign_refused").add("map", m.id).add("pairs", n).add("why", a.reason));
+    return;
+  }
   if (!a.ok) {
     if (a.reason != s.last_refusal)
       ctx_.log_line(JsonLine("gnss_align_wait").add("map", m.id).add("pairs", s.attached.size()).add("why", a.reason));
     s.last_refusal = a.reason;
     return;
   }
+  if (s.aligned) {
+    const SO3<double> R_new = a.T_W_A0.so3().inverse();
+    const Vec3<double> d = (R_new * s.R_A0_W.inverse()).log();
+    ctx_.log_line(JsonLine("gnss_realigned").add("map", m.id).add("pairs", a.n_used).add("rms_m", a.rms_m)
+                      .add("yaw_std_deg", a.yaw_std_deg).add("d_yaw_deg", d.z() * 180.0 / 3.14159265358979)
+                      .add("d_origin_m", (a.T_W_A0.translation() - s.p_W_A0).norm()));
+  }
+  s.aligned_pairs = s.attached.size();
   s.R_A0_W = a.T_W_A0.so3().inverse();
   // The origin of A0 in W from the fit over all pairs, not the antenna pose at the first fix:
   // the paper's choice makes the first fix's own error (σ per axis) a bias of every residual.

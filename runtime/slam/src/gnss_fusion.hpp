@@ -35,6 +35,9 @@ struct GnssOptions {
   // at 50 m from the origin, which the local BA cannot undo once R_A0_W is held.
   gnss::AlignmentConfig alignment{gnss::AlignmentModel::kPositionYaw, 20, 8.0, 0.5, 0.5};
   bool origin_from_alignment = true;  // A0's origin in W from the fit (false: the paper's first fix)
+  // Refit R_A0_W (and the origin) on all pairs whenever their number has grown by this factor
+  // since the last fit; <= 1: held after the first fit (the paper).
+  double realign_growth = 0.0;
   bool bias_state = false;            // estimate a random-walk GNSS bias in A0
   double bias_walk_h_mps = 0.002, bias_walk_v_mps = 0.01;  // bias diffusion [m/√s]
   double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
@@ -86,6 +89,7 @@ class GnssFusion final : public BaFactorSource {
     TimeNs bias_t_ns = 0;
     TimeNs gated_since_ns = -1;  // keyframe time from which the newest fixes were all gated
     std::string last_refusal;
+    std::size_t aligned_pairs = 0;  // pairs at the last (re)alignment
   };
   struct Item {
     int kf, index;

@@ -78,7 +78,8 @@ StereoMatches matchStereo(const OrbFeatures& left, const std::vector<cv::Mat>& l
     }
     if (best_j < 0 || best > p.max_hamming) continue;
 
-    // 3. Sub-pixel refinement by SAD on the keypoint's level.
+    // 3. Sub-pixel refinement by SAD on level min(octave, refine_level_max) (0 by default: a
+    //    coarse level's window mixes leaves with the soil behind them, see StereoMatcherParams).
     const int level = std::min(kl.octave, p.refine_level_max);
     const float s = scales[std::size_t(level)];
     const cv::Mat& L = left_pyramid[std::size_t(level)];

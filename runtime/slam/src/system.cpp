@@ -71,6 +71,7 @@ struct System::Impl {
       go.alignment.min_horizontal_spread_m = rig.gnss_align_min_spread_m;
       go.alignment.max_yaw_std_deg = rig.gnss_align_max_yaw_std_deg;
       go.bias_state = rig.gnss_bias_state;
+      go.realign_growth = rig.gnss_realign_growth;
       tight = std::make_unique<detail::GnssFusion>(ctx, go);
       mapper.setFactorSource(tight.get());
       mapper.on_keyframe = [this](detail::Map& m, int kf) { tight->onKeyframe(m, kf); };

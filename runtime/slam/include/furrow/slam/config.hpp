@@ -41,6 +41,7 @@
 /// | `GNSS.alignment` | – | posyaw | `posyaw` (4-DoF, W is gravity-aligned) or `se3` (the paper) |
 /// | `GNSS.align_min_spread_m` | m | 8 | horizontal spread of the fixes before aligning |
 /// | `GNSS.align_max_yaw_std_deg` | deg | 0.5 | align only once yaw is known to this |
+/// | `GNSS.realign_growth` | – | 0 | 0: R_A0W held after the first fit (the paper); g ≥ 1.05: refit R_A0W and the origin on all pairs whenever their number has grown by the factor g |
 /// | `GNSS.bias_state` | – | 0 | 1: estimate a random-walk GNSS bias in the local BA |
 /// | `Clock.cam_offset_ns` | ns | 0 | camera stamp minus IMU-clock time (subtracted) |
 /// | `Clock.gnss_offset_ns` | ns | 0 | GNSS stamp minus IMU-clock time, e.g. latency (subtracted) |
@@ -98,6 +99,7 @@ struct RigConfig {
   bool gnss_align_se3 = false;             ///< SE(3) alignment (the paper) instead of 4-DoF
   double gnss_align_min_spread_m = 8.0;    ///< [m]
   double gnss_align_max_yaw_std_deg = 0.5; ///< [deg]
+  double gnss_realign_growth = 0.0;        ///< 0: held; else refit when the pairs grew by this factor
   bool gnss_bias_state = false;
   // Time offsets of the sensors against the IMU clock (stamp - true time) [ns]
   TimeNs cam_time_offset_ns = 0;
