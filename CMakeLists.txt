@@ -61,10 +61,13 @@ foreach(dir drivers runtime)
     add_subdirectory(${dir})
   endif()
 endforeach()
+# The benchmarks before the tests: Ninja starts the ready compile jobs in the order they are
+# declared, and the benchmarks' heavy sources (bench/ba: ~120 s) are then not the last job of a
+# 2-core build with the other core idle (scripts/test.sh, "Build time").
+if(FURROW_BUILD_BENCH AND EXISTS ${PROJECT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()
 if(FURROW_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
-endif()
-if(FURROW_BUILD_BENCH AND EXISTS ${PROJECT_SOURCE_DIR}/bench/CMakeLists.txt)
-  add_subdirectory(bench)
 endif()

@@ -76,6 +76,7 @@ native_flags="${FURROW_CI_NATIVE_FLAGS:--O2 -g1 -DNDEBUG}"
 sanitize_flags="${FURROW_CI_SANITIZE_FLAGS:--g1}"
 sanitize_optimized="${FURROW_CI_SANITIZE_OPTIMIZED-core.preintegration;core.preintegration_euroc}"
 cross_flags="${FURROW_CI_CROSS_FLAGS:--O1 -DNDEBUG}"
+sanitize_cxx="${FURROW_CI_SANITIZE_CXX:-clang++-14}"
 all_stages=(deps native sanitize cross-arm64 cross-armhf consumer fuzz)
 
 only=""
@@ -155,6 +156,7 @@ stage_native() {
 stage_sanitize() {
   # shellcheck disable=SC2054  # the comma is part of the sanitizer list
   local args=(-DCMAKE_BUILD_TYPE=Debug -DFURROW_SANITIZE=address,undefined
+              "-DCMAKE_CXX_COMPILER=$sanitize_cxx"
               "-DCMAKE_CXX_FLAGS_DEBUG=$sanitize_flags" -DFURROW_TEST_PCH=ON
               "-DFURROW_TEST_OPTIMIZED=$sanitize_optimized"
               -DFURROW_BUILD_RUNTIME=OFF -DFURROW_BUILD_BENCH=OFF)

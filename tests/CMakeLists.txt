@@ -43,8 +43,26 @@ if(FURROW_BUILD_DRIVERS)
   list(APPEND FURROW_TEST_SUITES drivers)
 endif()
 
+# The test sources that take longest to compile, heaviest first: they are declared (and so
+# started by Ninja, which starts ready jobs in declaration order) before the others, so that a
+# 2-core build does not end with one of them compiling alone (scripts/test.sh, "Build time").
+# Only the order changes; every test_*.cpp is still built and run.
+set(furrow_test_heavy_first
+  core/test_solver core/test_solver_speculative core/test_solver_alloc core/test_solver_noise
+  core/test_preintegration core/test_reprojection core/test_inertial_residual
+  core/test_gnss_residual core/test_relative_pose)
+
 foreach(suite ${FURROW_TEST_SUITES})
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${suite}/test_*.cpp)
+  set(heavy "")
+  foreach(h ${furrow_test_heavy_first})
+    set(h ${CMAKE_CURRENT_SOURCE_DIR}/${h}.cpp)
+    if(h IN_LIST sources)
+      list(REMOVE_ITEM sources ${h})
+      list(APPEND heavy ${h})
+    endif()
+  endforeach()
+  set(sources ${heavy} ${sources})
   foreach(src ${sources})
     get_filename_component(name ${src} NAME_WE)
     set(exe ${suite}_${name})
