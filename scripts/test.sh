@@ -5,7 +5,7 @@
 #   deps         scripts/install-deps.sh --cross (apt-get update + install what is missing)
 #   native       RelWithDebInfo build of everything (-O2, -g1), ctest
 #   sanitize     Debug build (-O0, asserts on, -g1) with ASan+UBSan of the core (and drivers)
-#                tests, ctest
+#                tests, compiled with clang++-14 (see "Build time"), ctest
 #   cross-arm64  aarch64 cross build of the core (and drivers) tests against a Debian sysroot
 #                (scripts/make-sysroot.sh, cached), ctest through qemu-aarch64
 #   cross-armhf  the same for 32-bit ARM (arm-linux-gnueabihf, qemu-arm)
@@ -29,6 +29,8 @@
 #   FURROW_FUZZ_PARSER_SECONDS  seconds for each parser fuzzer (default FURROW_FUZZ_SECONDS / 2)
 #   FURROW_CI_NATIVE_FLAGS    CMAKE_CXX_FLAGS_RELWITHDEBINFO of the native stage (default -O2 -g1 -DNDEBUG)
 #   FURROW_CI_SANITIZE_FLAGS  CMAKE_CXX_FLAGS_DEBUG of the sanitize stage (default -g1)
+#   FURROW_CI_SANITIZE_CXX    C++ compiler of the sanitize stage (default clang++-14; g++ gives
+#                             the GCC build it used before)
 #   FURROW_CI_SANITIZE_OPTIMIZED  tests (suite.name, ;-separated) built with -O1 in the sanitize
 #                             stage (default core.preintegration;core.preintegration_euroc)
 #   FURROW_CI_CROSS_FLAGS     CMAKE_CXX_FLAGS_RELEASE of the cross stages (default -O1 -DNDEBUG)
@@ -56,14 +58,39 @@
 #     template instantiation (-ftime-report on the solver tests), which no -O level changes:
 #     aarch64, test_solver.cpp, -O3 207 -> -O1 184 CPU s (-11 %). The tests under qemu
 #     take a few seconds either way.
+#   - sanitize: compiled with clang++-14 (Debian clang-14 + libclang-rt-14-dev, which
+#     install-deps.sh installs for the fuzz stage; the deps stage covers them). Same flags:
+#     -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer, Debug (-O0,
+#     asserts on) -g1, the same PCH (CMake adds -fpch-instantiate-templates for clang) and -O1
+#     tests, the same ASAN_OPTIONS/UBSAN_OPTIONS. clang's `undefined` group holds every check of
+#     GCC 12's plus float-cast-overflow and function, so nothing is checked less. A source compiles
+#     ~3x cheaper: test_gnss_residual.cpp under ASan+UBSan, back to back on the same machine, GCC
+#     87.4 CPU s, clang 28.9. The tests run as fast (solver_alloc 10.6 CPU s GCC, 11.0 clang;
+#     preintegration at -O1 17.0 / 14.5). Whole stage (27 tests pass): GCC 1523 CPU s (797 s
+#     wall at load ~2), clang 969 CPU s, of which 142 ctest (measured at load 8-12: 2556 s wall
+#     there, so no wall figure; 969 CPU s is ~500 s on an idle 2-core machine).
+#   - where native goes (GCC run before these changes: 1916 CPU s, 1466 s wall at load ~2,
+#     .ninja_log): 2619 job-s of compiles: core tests 1261 (test_solver 324, solver_alloc 154,
+#     solver_speculative 143, solver_noise 104, preintegration 103, reprojection 89),
+#     runtime/slam 653 (tracking 203 and local_mapping 188, each instantiating the solver),
+#     benches 215 (bench_ba 124), runtime tests 179, drivers and their tests 95, links 60; then
+#     ctest 107 s wall at -j2 (slam_gnss_faults 78, slam_cli 43, slam_system 36: already two
+#     tests at a time all along). The benches stay in this stage (the only one with Ceres and
+#     Google Benchmark, so they cannot rot).
+#   - build order: Ninja 1.11 starts the ready jobs in the order build.ninja declares them, and
+#     before this the benchmarks were declared last, so the native build ended with bench_ba.cpp
+#     compiling alone for its last ~90 s (1263-1354 s of 1356) while the other core idled; the
+#     sanitize and cross builds ended on the solver tests the same way. CMakeLists.txt now adds bench/ before
+#     tests/, and tests/CMakeLists.txt declares the heaviest test sources first (only the order
+#     changes; the ctest names are the same).
 #   Not taken:
 #   - splitting tests/core/test_solver.cpp (the heaviest source: 126 s native, 255 s under
 #     ASan) by theme into 4 executables: the themes that test float and double (BA, dense
 #     comparison) each instantiate the whole solver for both scalars again, so the 4 sources
 #     took about 410 CPU s natively against 256 s for the one (same load); the build is CPU-bound on
 #     2 cores, not bound by that one source.
-#   - -DEIGEN_UNROLLING_LIMIT=0 (no change in compile time, and it changes the code tested);
-#     clang (65 s instead of ~200 s for test_solver.cpp, but CI tests the GCC build).
+#   - -DEIGEN_UNROLLING_LIMIT=0 (no change in compile time, and it changes the code tested).
+#   - clang for the native and cross stages: they test GCC, the project's compiler.
 #   Every test still runs in every stage it ran in; the ctest names are unchanged.
 set -uo pipefail
 
