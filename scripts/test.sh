@@ -91,6 +91,10 @@
 #     2 cores, not bound by that one source.
 #   - -DEIGEN_UNROLLING_LIMIT=0 (no change in compile time, and it changes the code tested).
 #   - clang for the native and cross stages: they test GCC, the project's compiler.
+#   - furrow's own headers in the PCH: parsing the solver and residual headers costs 0.7 CPU s
+#     per source (Eigen + Catch2 alone 2.3 CPU s, with them 3.0, -O2 -g1); the cost is the
+#     instantiation, which a GCC PCH does not share. Bigger GCC garbage-collector parameters:
+#     collection is 5 % of test_lie.cpp's compile (-ftime-report), instantiation 50 %.
 #   Every test still runs in every stage it ran in; the ctest names are unchanged.
 set -uo pipefail
 
