@@ -430,11 +430,15 @@ TEMPLATE_TEST_CASE("marginal covariances are the blocks of the inverse Gauss-New
     REQUIRE(isUsable(lm.solve(vi.problem).status));
     check(vi.problem, lm, {vi.pid[2], vi.vid[3], vi.bid[1], vi.gid, vi.pid.back()});
   }
-  SECTION("no solve, no marginal") {
-    StereoProblem<T> sp(3, 10, 3u, 0.1, 0.2, 1.0);
+  SECTION("no solve, or another problem than the one solved: no marginal") {
+    StereoProblem<T> sp(3, 10, 3u, 0.1, 0.2, 1.0), other(5, 30, 4u, 0.1, 0.2, 1.0);
     LevenbergMarquardt<T> lm;
     std::vector<MatrixX> cov;
     CHECK_FALSE(lm.marginalCovariances(sp.problem, {sp.cams[1]}, cov));
+    REQUIRE(isUsable(lm.solve(sp.problem).status));
+    CHECK(lm.marginalCovariances(sp.problem, {sp.cams[1]}, cov));
+    CHECK_FALSE(lm.marginalCovariances(other.problem, {other.cams[4]}, cov));
+    CHECK(cov.empty());
   }
 }
 

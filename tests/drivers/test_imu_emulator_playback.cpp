@@ -15,7 +15,9 @@ using namespace furrow::drivers::imu;
 TEST_CASE("Mpu9250Emulator: monotonic-clock playback through the driver", "[imu][emulator]") {
   Mpu9250Emulator chip(Mpu9250Emulator::ClockMode::kMonotonic);
   chip.record_sample_times = true;
-  const std::int64_t t0 = furrow::drivers::io::monotonicNowNs() + 300'000'000;  // after init
+  // After init, which really sleeps ~150 ms (reset and wake-up): a second of margin for a loaded
+  // machine (samples due while the FIFO is still off would be skipped and the count would fail).
+  const std::int64_t t0 = furrow::drivers::io::monotonicNowNs() + 1'000'000'000;
   EmulatorPlayback p;
   const std::int64_t period = 5'020'000;  // 199.2 Hz: a chip 0.4 % slow
   for (int i = 0; i < 160; ++i) {        // 0.8 s

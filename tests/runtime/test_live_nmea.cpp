@@ -221,4 +221,17 @@ TEST_CASE("UtcClock: system offset until GNSS, then the least-delayed epoch", "[
   CHECK(c.offsetNs() == off);
   CHECK(c.monoFromUtc(kUtc0 + 400'000'000) == 1'000'400'000'000LL);
   CHECK(c.utcFromMono(1'000'000'000'000LL) == kUtc0);
+  // The monotonic clock runs 20 ppm fast: 40 s later the offset has moved by 0.8 ms. Once the
+  // first epochs are older than the window (30 s) the estimate follows, lagging by at most the
+  // window's drift (30 s x 20 ppm = 0.6 ms) instead of holding the first value for ever.
+  std::int64_t last = 0;
+  for (int i = 1; i <= 200; ++i) {  // 5 Hz for 40 s, every epoch 40 ms late (the minimum)
+    const std::int64_t dt = i * 200'000'000LL;
+    const std::int64_t host = 1'000'200'000'000LL + dt + dt / 50'000 + 40'000'000;
+    c.observe(host, kUtc0 + 200'000'000 + dt, lat);
+    last = dt;
+  }
+  CHECK(c.offsetNs() < off - 100'000);  // moved by more than 0.1 ms
+  CHECK(c.offsetNs() >= off - last / 50'000);
+  CHECK(c.offsetNs() <= off - (last - 30'200'000'000LL) / 50'000);
 }

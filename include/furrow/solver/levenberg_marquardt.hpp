@@ -217,6 +217,7 @@ class LevenbergMarquardt {
     excluded_ = sum.excluded_residuals;
     lin_at_x_ = lin_ok;
     solved_ = lin_ok;
+    solved_problem_ = &p;
     sum.initial_cost = sum.final_cost = F;
     if (!lin_ok) return finish(p, sum, Status::kNonFinite, t_start);
     double gmax = gradientMaxNorm();
@@ -341,15 +342,21 @@ class LevenbergMarquardt {
   /// undamped Schur complement of the Gauss-Newton matrix H = J̃ᵀJ̃ (whitened, robust-
   /// corrected Jacobian, landmarks eliminated), in the tangent of each block (cost.hpp).
   /// From S = UᵀU (Cholesky): Σ_b = YᵀY with Uᵀ Y = E_b, E_b the block's identity columns.
-  /// The final state is re-linearised only if the solve stopped right after an accepted step
-  /// at the iteration limit. False (cov cleared) when no solve ran, a block is fixed or a
-  /// landmark, or S or a landmark's H_ll is not positive definite. Allocates.
+  /// The final state is re-linearised only when the stored linearisation is not at it (the
+  /// solve stopped right after an accepted step that was not linearised speculatively). `p`
+  /// must be the problem of the last `solve`, unchanged since. False (cov cleared) when no
+  /// solve ran, `p` is another problem, a block is fixed or a landmark, or S or a landmark's
+  /// H_ll is not positive definite. Σ is only as meaningful as the gauge: with a free gauge S
+  /// is (near) singular. Allocates.
   bool marginalCovariances(Problem<T>& p, const std::vector<BlockId>& blocks, std::vector<MatrixX>& cov) {
     cov.clear();
-    if (!solved_) return false;
+    if (!solved_ || &p != solved_problem_) return false;
     const detail::Structure& s = p.structure_;
-    for (BlockId b : blocks)
+    if (s.nr != nr_ || s.nl != nl_) return false;
+    for (BlockId b : blocks) {
       if (b < 0 || b >= static_cast<BlockId>(s.col.size()) || s.col[std::size_t(b)] < 0) return false;
+      if (s.col[std::size_t(b)] + tangentDim(p.blocks_[std::size_t(b)].manifold) > nr_) return false;
+    }
     if (!lin_at_x_) {
       double F = 0;
       if (!linearize(p, p.x_.data(), F, false, excluded_ == 0, nullptr)) return false;
@@ -578,6 +585,7 @@ class LevenbergMarquardt {
   bool solved_ = false;     // a solve linearised the problem (marginalCovariances may run)
   bool lin_at_x_ = false;   // H_, V_, W_ are the linearisation at the final state p.x_
   int excluded_ = 0;        // residuals excluded by the solve's first linearisation
+  const Problem<T>* solved_problem_ = nullptr;  // the problem of the last solve
   MatrixX H_, S_, Sc_;
   std::vector<int> full_of_, slot_cc_;
   VectorX g_, b_, Dr_, dr_;

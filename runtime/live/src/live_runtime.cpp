@@ -223,6 +223,11 @@ RunReport runLive(const RunOptions& o) {
     rig = slam::loadRigConfig(*rc.rig);
   }
   if (o.rig_tweak) o.rig_tweak(rig);
+  // Fix times are put on the monotonic clock here (from UTC, or minus gnss.latency_ms): the
+  // rig's Clock.gnss_offset_ns would subtract a latency a second time in System::addGnss.
+  if (rig.gnss_time_offset_ns != 0)
+    throw InvalidInput("furrow-run: the rig " + rig.source.string() +
+                       " sets Clock.gnss_offset_ns; live, the GNSS latency is the robot config's gnss.latency_ms");
   if (!rig.rectified()) throw InvalidInput("furrow-run: the rig " + rig.source.string() + " is not rectified (not supported live yet)");
   const slam::FusionMode mode = slam::parseFusionMode(rc.mode);
 

@@ -197,7 +197,11 @@ UtcClock::UtcClock() {
 
 void UtcClock::observe(std::int64_t t_host_ns, std::int64_t t_utc_ns, std::int64_t latency_ns) {
   const std::int64_t cand = t_utc_ns - t_host_ns + latency_ns;
-  if (!from_gnss_ || cand > utc_minus_mono_ns_) utc_minus_mono_ns_ = cand;
+  // Sliding-window maximum: older, smaller candidates can never be the maximum again.
+  while (!window_.empty() && window_.back().second <= cand) window_.pop_back();
+  window_.emplace_back(t_host_ns, cand);
+  while (window_.front().first < t_host_ns - kWindowNs) window_.pop_front();  // keeps the newest
+  utc_minus_mono_ns_ = window_.front().second;
   from_gnss_ = true;
 }
 

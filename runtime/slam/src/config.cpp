@@ -240,6 +240,9 @@ RigConfig loadRigConfig(const fs::path& file) {
   if (cfg.gnss_realign_growth > 0 && cfg.gnss_realign_growth < 1.05)
     k.failKey("GNSS.realign_growth", "expected 0 (held) or a growth factor of at least 1.05");
   cfg.gnss_bias_state = k.integer("GNSS.bias_state", 0, 0, 1) == 1;
+  // A refit moves A0's origin, which is the constant part of a bias state's estimate.
+  if (cfg.gnss_bias_state && cfg.gnss_realign_growth > 0)
+    k.failKey("GNSS.realign_growth", "cannot be combined with GNSS.bias_state: 1 (a refit moves the origin the bias state estimates against)");
 
   cfg.cam_time_offset_ns = static_cast<TimeNs>(k.number("Clock.cam_offset_ns", 0.0, -1e9, 1e9, "ns"));
   cfg.gnss_time_offset_ns = static_cast<TimeNs>(k.number("Clock.gnss_offset_ns", 0.0, -1e10, 1e10, "ns"));

@@ -1,6 +1,7 @@
 #include "gnss_fusion.hpp"
 
 #include <algorithm>
+#include <numbers>
 #include <cmath>
 #include "furrow/residuals/gnss_position.hpp"
 #include "furrow/residuals/priors.hpp"
@@ -176,7 +177,7 @@ void GnssFusion::tryAlign(const Map& m) {
     const SO3<double> R_new = a.T_W_A0.so3().inverse();
     const Vec3<double> d = (R_new * s.R_A0_W.inverse()).log();
     ctx_.log_line(JsonLine("gnss_realigned").add("map", m.id).add("pairs", a.n_used).add("rms_m", a.rms_m)
-                      .add("yaw_std_deg", a.yaw_std_deg).add("d_yaw_deg", d.z() * 180.0 / 3.14159265358979)
+                      .add("yaw_std_deg", a.yaw_std_deg).add("d_yaw_deg", d.z() * 180.0 / std::numbers::pi)
                       .add("d_origin_m", (a.T_W_A0.translation() - s.p_W_A0).norm()));
   }
   s.aligned_pairs = s.attached.size();
@@ -184,6 +185,7 @@ void GnssFusion::tryAlign(const Map& m) {
   // The origin of A0 in W from the fit over all pairs, not the antenna pose at the first fix:
   // the paper's choice makes the first fix's own error (σ per axis) a bias of every residual.
   if (opt_.origin_from_alignment) s.p_W_A0 = a.T_W_A0.translation();
+  if (s.aligned) return;  // a refit: logged above
   s.aligned = true;
   s.bias_t_ns = m.kfs.back().t_ns;
   ctx_.log_line(JsonLine("gnss_aligned").add("map", m.id).add("pairs", a.n_used).add("rms_m", a.rms_m)

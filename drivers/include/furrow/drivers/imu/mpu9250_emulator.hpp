@@ -260,7 +260,7 @@ class Mpu9250Emulator final : public RegisterBus, public EdgeSource {
   }
 
   ClockMode mode_ = ClockMode::kSimulated;
-  std::array<std::uint8_t, 128> regs_{};
+  std::array<std::uint8_t, 256> regs_{};  // every 8-bit address (bursts may run past 0x7F)
   std::deque<std::uint8_t> fifo_;
   std::deque<std::int64_t> edge_queue_, pending_edges_;
   std::int64_t next_sample_ns_ = 0;

@@ -15,6 +15,7 @@
 /// A pose without a position (no fix) gives GGA with empty position fields and quality 0,
 /// RMC with status V and mode N, and no HDT.
 #include <cstdint>
+#include <deque>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -98,8 +99,10 @@ DerivedQuality deriveQuality(const QualityInputs& in, const QualityPolicy& polic
 
 /// UTC ↔ CLOCK_MONOTONIC offset. Until GNSS gives one, it is the system's
 /// CLOCK_REALTIME − CLOCK_MONOTONIC. From GNSS epochs: each epoch's first byte arrives at host
-/// time t_host = t_utc + offset + lag, lag ≥ the configured minimum latency; the estimate is
-/// min(t_host − t_utc) − latency over the epochs seen (the least-delayed epoch is the best one).
+/// time t_host = t_utc − offset + lag (offset = UTC − monotonic), lag ≥ the configured latency;
+/// the estimate is max(t_utc − t_host) + latency over the epochs of the last `kWindowNs` of host
+/// time: the least-delayed epoch is the best one, and the window lets the estimate follow a
+/// drift of the monotonic clock against UTC (20 ppm is 0.7 s in 10 h) instead of holding it.
 class UtcClock {
  public:
   UtcClock();
@@ -113,8 +116,11 @@ class UtcClock {
   std::int64_t offsetNs() const { return utc_minus_mono_ns_; }  ///< UTC − monotonic [ns]
 
  private:
+  static constexpr std::int64_t kWindowNs = 30'000'000'000;  ///< [ns] of host time
   std::int64_t utc_minus_mono_ns_ = 0;
   bool from_gnss_ = false;
+  // (t_host_ns, candidate offset [ns]) of the window, candidates strictly decreasing
+  std::deque<std::pair<std::int64_t, std::int64_t>> window_;
 };
 
 }  // namespace furrow::live
