@@ -16,14 +16,19 @@ option(FURROW_TEST_PCH "Precompiled header (Catch2 + Eigen) for the test sources
 set(FURROW_TEST_OPTIMIZED "" CACHE STRING "Tests (suite.name) compiled with FURROW_TEST_OPTIMIZED_FLAGS")
 set(FURROW_TEST_OPTIMIZED_FLAGS "-O1" CACHE STRING "Extra compile flags of the FURROW_TEST_OPTIMIZED tests")
 
-add_library(furrow_catch_main STATIC catch_main.cpp)
-target_link_libraries(furrow_catch_main PUBLIC Catch2::Catch2)
+# Catch2's main, plus the one instantiation of the solver (float and double) that every test
+# executable links: the tests are compiled with FURROW_SOLVER_EXTERN_TEMPLATES, so a test
+# source that uses the solver does not instantiate it again (GCC spends ~15 CPU s per scalar
+# type and source on it at -O0; scripts/test.sh, "Build time").
+add_library(furrow_catch_main STATIC catch_main.cpp support/solver_instances.cpp)
+target_link_libraries(furrow_catch_main PUBLIC Catch2::Catch2 furrow::core)
 furrow_target_options(furrow_catch_main)
 
 # The compile definitions every test executable gets (the PCH target needs the same ones).
 set(furrow_test_definitions
   FURROW_SHARED_DATA_DIR="${FURROW_SHARED_DATA_DIR}"
-  FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  FURROW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  FURROW_SOLVER_EXTERN_TEMPLATES)
 if(FURROW_TEST_PCH)
   # An object library with an empty source that only builds the header, with the tests' flags.
   set(pch_source ${CMAKE_CURRENT_BINARY_DIR}/furrow_test_pch.cpp)

@@ -14,6 +14,8 @@ target_include_directories(furrow_slam SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 find_package(Threads REQUIRED)
 target_link_libraries(furrow_slam PUBLIC Threads::Threads)
 furrow_target_options(furrow_slam)
+# One instantiation of the solver for the whole library (src/solver_instances.cpp).
+target_compile_definitions(furrow_slam PRIVATE FURROW_SOLVER_EXTERN_TEMPLATES)
 
 # ROS1 bag reading (Rosario dataset): see src/bag_source.cpp.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bag.cmake)

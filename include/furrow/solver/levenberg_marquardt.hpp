@@ -166,176 +166,7 @@ class LevenbergMarquardt {
 
   /// Minimises the problem from the values in the user's memory; writes the final accepted
   /// values back (always finite: failures keep the last good state).
-  Summary solve(Problem<T>& p) {
-    using Clock = std::chrono::steady_clock;
-    const auto t_start = Clock::now();
-    auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
-    auto cpuSince = [](double c0) { return detail::threadSeconds() - c0; };
-    const double c_start = detail::threadSeconds();
-    Summary sum;
-    solved_ = lin_at_x_ = false;
-    sum.trace.reserve(static_cast<std::size_t>(std::max(0, opt_.max_iterations)));
-
-    // ---- setup: state, structure, buffers --------------------------------------------------
-    p.x_.resize(p.ambient_size_);
-    for (const auto& b : p.blocks_) Problem<T>::readBlock(b, p.x_.data() + b.ambient);
-    for (const auto& b : p.blocks_) {
-      if (!Problem<T>::validBlock(b, p.x_.data() + b.ambient)) {
-        sum.status = Status::kInvalidInitialState;
-        sum.time_total_s = since(t_start);
-        return sum;
-      }
-    }
-    p.prepareStructure();
-    const detail::Structure& s = p.structure_;
-    nr_ = s.nr, nl_ = s.nl;
-    sum.reduced_dim = nr_, sum.num_landmarks = nl_;
-    H_.setZero(nr_, nr_);
-    S_.setZero(nr_, nr_);
-    g_.setZero(nr_), b_.setZero(nr_), Dr_.setZero(nr_), dr_.setZero(nr_);
-    // V, gl, W are zeroed by the first linearisation.
-    V_.resize(9 * nl_), gl_.resize(3 * nl_), Dl_.assign(3 * nl_, T(0)), dl_.assign(3 * nl_, T(0));
-    Vinv_.resize(9 * nl_);
-    W_.resize(s.wsize);
-    // Spare normal equations for the speculative linearisation of a candidate (see solve).
-    H2_.setZero(nr_, nr_), g2_.setZero(nr_);
-    V2_.assign(9 * nl_, T(0)), gl2_.assign(3 * nl_, T(0));
-    W2_.resize(s.wsize);
-    int max_slots = 0;
-    for (int l = 0; l < nl_; ++l) max_slots = std::max(max_slots, s.slot_begin[l + 1] - s.slot_begin[l]);
-    Y_.assign(18 * max_slots, T(0));
-    prepareCompact(s);
-    x_cand_ = p.x_;
-    countFlops(s, sum);
-    sum.time_setup_s = cpuSince(c_start);
-
-    // ---- first linearisation --------------------------------------------------------------
-    double F = 0;
-    double t0 = detail::threadSeconds();
-    const bool lin_ok = linearize(p, p.x_.data(), F, true, false, &sum.excluded_residuals);
-    sum.time_linearize_s += cpuSince(t0);
-    excluded_ = sum.excluded_residuals;
-    lin_at_x_ = lin_ok;
-    solved_ = lin_ok;
-    solved_problem_ = &p;
-    sum.initial_cost = sum.final_cost = F;
-    if (!lin_ok) return finish(p, sum, Status::kNonFinite, t_start);
-    double gmax = gradientMaxNorm();
-    if (gmax <= opt_.gradient_tolerance) return finish(p, sum, Status::kGradientTolerance, t_start);
-
-    double lambda = opt_.initial_lambda, nu = 2.0;
-    bool fresh = true;
-    // After an accepted step the next candidate is linearised right away (into the spare
-    // buffers) instead of only evaluating its cost: when it is accepted too, that is the
-    // linearisation the next iteration needs and the cost pass is saved. After a rejection,
-    // and at the last iteration (where the final point is not re-linearised), only the cost
-    // is evaluated.
-    bool speculate = opt_.speculative_linearization;
-    int linear_failures = 0;
-    for (;;) {
-      if (opt_.interrupt && opt_.interrupt->load(std::memory_order_relaxed))
-        return finish(p, sum, Status::kInterrupted, t_start);
-      if (sum.iterations >= opt_.max_iterations) return finish(p, sum, Status::kMaxIterations, t_start);
-      if (since(t_start) >= opt_.max_time_s) return finish(p, sum, Status::kTimeBudget, t_start);
-      if (fresh) computeDiagonal();
-      IterationRecord rec;
-      rec.iteration = ++sum.iterations;
-      rec.lambda = lambda;
-      rec.gradient_max_norm = gmax;
-      rec.cost = F;
-      const bool ok = solveDamped(T(lambda), s, sum);
-      rec.linear_solver_ok = ok;
-      if (!ok) {
-        rec.candidate_cost = std::numeric_limits<double>::quiet_NaN();
-        lambda *= nu, nu *= 2.0, fresh = false;
-        record(sum, rec);
-        if (++linear_failures >= opt_.max_linear_failures) return finish(p, sum, Status::kLinearSolverFailure, t_start);
-        if (lambda > opt_.max_lambda) return finish(p, sum, Status::kDampingLimit, t_start);
-        continue;
-      }
-      linear_failures = 0;
-      // Step size and predicted decrease.
-      const double step_sq = double(dr_.squaredNorm()) + squaredNorm(dl_);
-      rec.step_norm = std::sqrt(step_sq);
-      double x_norm_sq = 0;
-      for (std::size_t i = 0; i < p.blocks_.size(); ++i) {
-        if (s.col[i] == detail::kFixedCol) continue;
-        const T* v = p.x_.data() + p.blocks_[i].ambient;
-        for (int k = 0; k < ambientDim(p.blocks_[i].manifold); ++k) x_norm_sq += double(v[k]) * double(v[k]);
-      }
-      if (rec.step_norm <= opt_.step_tolerance * (std::sqrt(x_norm_sq) + opt_.step_tolerance)) {
-        record(sum, rec);
-        return finish(p, sum, Status::kStepTolerance, t_start);
-      }
-      double gd = double(g_.dot(dr_)), dDd = 0;
-      for (int i = 0; i < nr_; ++i) dDd += double(Dr_[i]) * double(dr_[i]) * double(dr_[i]);
-      for (int i = 0; i < 3 * nl_; ++i) {
-        gd += double(gl_[i]) * double(dl_[i]);
-        dDd += double(Dl_[i]) * double(dl_[i]) * double(dl_[i]);
-      }
-      const double predicted = 0.5 * (lambda * dDd - gd);
-      // Candidate.
-      t0 = detail::threadSeconds();
-      p.plusImpl(p.x_.data(), dr_.data(), dl_.data(), x_cand_.data());
-      double F_new = 0;
-      bool cost_ok = true;
-      bool cand_lin = false;  // x_cand_ linearised into the current buffers, x's in the spare ones
-      if (speculate && sum.iterations < opt_.max_iterations) {
-        swapNormalEquations();
-        cand_lin = linearize(p, x_cand_.data(), F_new, false, sum.excluded_residuals == 0, nullptr);
-        sum.time_linearize_s += cpuSince(t0);
-        t0 = detail::threadSeconds();
-        // A failed linearisation: back to x's, and decide by the cost alone (as without it).
-        if (!cand_lin) swapNormalEquations(), F_new = 0;
-      }
-      if (!cand_lin) {
-        for (const auto& grp : p.groups_) cost_ok = cost_ok && grp->cost(x_cand_.data(), F_new);
-        F_new *= 0.5;
-      }
-      sum.time_cost_s += cpuSince(t0);
-      rec.candidate_cost = cost_ok ? F_new : std::numeric_limits<double>::quiet_NaN();
-      const double ratio = (cost_ok && std::isfinite(F_new) && predicted > 0) ? (F - F_new) / predicted
-                                                                             : -std::numeric_limits<double>::infinity();
-      rec.gain_ratio = ratio;
-      if (ratio > opt_.min_gain_ratio) {
-        rec.accepted = true;
-        ++sum.accepted_steps;
-        std::swap(p.x_, x_cand_);
-        lin_at_x_ = cand_lin;  // the linearisation in H_ is the candidate's, or still the old x's
-        const double dF = F - F_new;
-        const double F_old = F;
-        F = F_new;
-        rec.cost = F;
-        sum.final_cost = F;
-        const double c = 2.0 * ratio - 1.0;
-        lambda = std::max(opt_.min_lambda, lambda * std::max(1.0 / 3.0, 1.0 - c * c * c));
-        nu = 2.0;
-        record(sum, rec);
-        if (std::abs(dF) <= opt_.function_tolerance * F_old) return finish(p, sum, Status::kFunctionTolerance, t_start);
-        // The final point is not re-linearised when no further iteration can run.
-        if (sum.iterations >= opt_.max_iterations) return finish(p, sum, Status::kMaxIterations, t_start);
-        speculate = opt_.speculative_linearization;
-        if (!cand_lin) {
-          double F_lin = 0;
-          t0 = detail::threadSeconds();
-          // Every W slot, V and gl has a first writer unless residuals were excluded.
-          const bool relin_ok = linearize(p, p.x_.data(), F_lin, false, sum.excluded_residuals == 0, nullptr);
-          sum.time_linearize_s += cpuSince(t0);
-          if (!relin_ok) return finish(p, sum, Status::kNonFinite, t_start);
-          lin_at_x_ = true;
-        }
-        gmax = gradientMaxNorm();
-        fresh = true;
-        if (gmax <= opt_.gradient_tolerance) return finish(p, sum, Status::kGradientTolerance, t_start);
-      } else {
-        if (cand_lin) swapNormalEquations();  // back to the linearisation at x
-        speculate = false;
-        lambda *= nu, nu *= 2.0, fresh = false;
-        record(sum, rec);
-        if (lambda > opt_.max_lambda) return finish(p, sum, Status::kDampingLimit, t_start);
-      }
-    }
-  }
+  Summary solve(Problem<T>& p);
 
   /// Marginal covariances, after `solve`, of free non-landmark blocks (poses, rotations,
   /// vectors) at the final state: Σ_b = [S⁻¹]_bb, with S = H_rr − H_rl H_ll⁻¹ H_lr the
@@ -348,35 +179,7 @@ class LevenbergMarquardt {
   /// solve ran, `p` is another problem, a block is fixed or a landmark, or S or a landmark's
   /// H_ll is not positive definite. Σ is only as meaningful as the gauge: with a free gauge S
   /// is (near) singular. Allocates.
-  bool marginalCovariances(Problem<T>& p, const std::vector<BlockId>& blocks, std::vector<MatrixX>& cov) {
-    cov.clear();
-    if (!solved_ || &p != solved_problem_) return false;
-    const detail::Structure& s = p.structure_;
-    if (s.nr != nr_ || s.nl != nl_) return false;
-    for (BlockId b : blocks) {
-      if (b < 0 || b >= static_cast<BlockId>(s.col.size()) || s.col[std::size_t(b)] < 0) return false;
-      if (s.col[std::size_t(b)] + tangentDim(p.blocks_[std::size_t(b)].manifold) > nr_) return false;
-    }
-    if (!lin_at_x_) {
-      double F = 0;
-      if (!linearize(p, p.x_.data(), F, false, excluded_ == 0, nullptr)) return false;
-      lin_at_x_ = true;
-    }
-    Summary scratch;
-    if (!solveDamped(T(0), s, scratch)) return false;  // S_ now holds U (upper triangle)
-    for (BlockId b : blocks) {
-      const int c = s.col[std::size_t(b)], d = tangentDim(p.blocks_[std::size_t(b)].manifold);
-      MatrixX Y = MatrixX::Zero(nr_, d);
-      Y.block(c, 0, d, d).setIdentity();
-      S_.template triangularView<Eigen::Upper>().transpose().solveInPlace(Y);
-      if (!Y.allFinite()) {
-        cov.clear();
-        return false;
-      }
-      cov.push_back(Y.transpose() * Y);
-    }
-    return true;
-  }
+  bool marginalCovariances(Problem<T>& p, const std::vector<BlockId>& blocks, std::vector<MatrixX>& cov);
 
  private:
   Summary& finish(Problem<T>& p, Summary& sum, Status st, std::chrono::steady_clock::time_point t_start) {
@@ -406,29 +209,7 @@ class LevenbergMarquardt {
     W_.swap(W2_);
   }
 
-  bool linearize(Problem<T>& p, const T* x, double& F, bool first, bool assign, int* excluded) {
-    H_.setZero();
-    g_.setZero();
-    if (!assign) {
-      std::fill(V_.begin(), V_.end(), T(0));
-      std::fill(gl_.begin(), gl_.end(), T(0));
-      std::fill(W_.begin(), W_.end(), T(0));
-    }
-    detail::NormalEquations<T> ne{nr_, H_.data(), g_.data(), V_.data(), gl_.data(), W_.data()};
-    double c = 0;
-    int ex = 0;
-    for (const auto& grp : p.groups_)
-      if (!grp->linearize(x, ne, c, first, assign, ex)) return false;
-    if (excluded) *excluded = ex;
-    F = 0.5 * c;
-    if (!std::isfinite(F) || !g_.allFinite() || !H_.diagonal().allFinite()) return false;
-    for (const T& v : gl_)
-      if (!std::isfinite(double(v))) return false;
-    for (int l = 0; l < nl_; ++l)
-      for (int k = 0; k < 3; ++k)
-        if (!std::isfinite(double(V_[9 * l + 4 * k]))) return false;
-    return true;
-  }
+  bool linearize(Problem<T>& p, const T* x, double& F, bool first, bool assign, int* excluded);
 
   double gradientMaxNorm() const {
     double m = nr_ > 0 ? double(g_.cwiseAbs().maxCoeff()) : 0.0;
@@ -499,70 +280,7 @@ class LevenbergMarquardt {
   }
 
   /// Builds and solves the damped Schur system; false when it is not positive definite.
-  bool solveDamped(T lambda, const detail::Structure& s, Summary& sum) {
-    double t0 = detail::threadSeconds();
-    S_ = H_;  // same size: no allocation
-    for (int i = 0; i < nr_; ++i) S_(i, i) += lambda * Dr_[i];
-    b_ = -g_;
-    Sc_.setZero();
-    for (int l = 0; l < nl_; ++l) {
-      Mat3<T> Vd = Eigen::Map<const Mat3<T>>(V_.data() + 9 * l);
-      for (int k = 0; k < 3; ++k) Vd(k, k) += lambda * Dl_[3 * l + k];
-      const Eigen::LLT<Mat3<T>> llt(Vd);
-      if (llt.info() != Eigen::Success) {
-        sum.time_schur_s += detail::threadSeconds() - t0;
-        return false;
-      }
-      Eigen::Map<Mat3<T>> Vinv(Vinv_.data() + 9 * l);
-      Vinv = llt.solve(Mat3<T>::Identity());
-      const Vec3<T> q = Vinv * Eigen::Map<const Vec3<T>>(gl_.data() + 3 * l);
-      const int s0 = s.slot_begin[l], s1 = s.slot_begin[l + 1];
-      for (int i = s0; i < s1; ++i) {
-        T* Yi = Y_.data() + 18 * (i - s0);
-        if (s.slot_dim[i] == 6) couplingTerms<6>(W_.data() + s.slot_woff[i], Vinv, q, s.slot_col[i], Yi);
-        else couplingTerms<3>(W_.data() + s.slot_woff[i], Vinv, q, s.slot_col[i], Yi);
-      }
-      for (int i = s0; i < s1; ++i) {
-        const T* Yi = Y_.data() + 18 * (i - s0);
-        const int di = s.slot_dim[i], ci = slot_cc_[i];
-        if (di == 6) schurDiag<6>(ci, Yi, W_.data() + s.slot_woff[i]);
-        else schurDiag<3>(ci, Yi, W_.data() + s.slot_woff[i]);
-        for (int j = i + 1; j < s1; ++j) schurPairDyn(di, s.slot_dim[j], ci, slot_cc_[j], Yi, W_.data() + s.slot_woff[j]);
-      }
-    }
-    // S -= Sc (upper triangles; the compact order is the reduced order).
-    for (int j = 0; j < nc_; ++j) {
-      T* Sj = S_.data() + std::size_t(full_of_[j]) * nr_;
-      const T* Scj = Sc_.data() + std::size_t(j) * nc_;
-      for (int i = 0; i <= j; ++i) Sj[full_of_[i]] -= Scj[i];
-    }
-    ++sum.schur_builds;
-    const double t1 = detail::threadSeconds();
-    sum.time_schur_s += t1 - t0;
-    if (nr_ > 0) {
-      Eigen::Ref<MatrixX> Sref(S_);
-      Eigen::LLT<Eigen::Ref<MatrixX>, Eigen::Upper> chol(Sref);
-      if (chol.info() != Eigen::Success) {
-        sum.time_cholesky_s += detail::threadSeconds() - t1;
-        return false;
-      }
-      dr_ = b_;
-      chol.solveInPlace(dr_);
-      if (!dr_.allFinite()) return false;
-    }
-    const double t2 = detail::threadSeconds();
-    sum.time_cholesky_s += t2 - t1;
-    for (int l = 0; l < nl_; ++l) {
-      Vec3<T> r = -Eigen::Map<const Vec3<T>>(gl_.data() + 3 * l);
-      for (int i = s.slot_begin[l]; i < s.slot_begin[l + 1]; ++i) {
-        if (s.slot_dim[i] == 6) backTerm<6>(W_.data() + s.slot_woff[i], s.slot_col[i], r);
-        else backTerm<3>(W_.data() + s.slot_woff[i], s.slot_col[i], r);
-      }
-      Eigen::Map<Vec3<T>>(dl_.data() + 3 * l) = Eigen::Map<const Mat3<T>>(Vinv_.data() + 9 * l) * r;
-    }
-    sum.time_backsub_s += detail::threadSeconds() - t2;
-    return true;
-  }
+  bool solveDamped(T lambda, const detail::Structure& s, Summary& sum);
 
   // Flops of one Schur build (multiply-add = 2) and one dense Cholesky + solve.
   void countFlops(const detail::Structure& s, Summary& sum) const {
@@ -595,6 +313,302 @@ class LevenbergMarquardt {
   std::vector<T> V2_, gl2_, W2_;
 };
 
+// Out of the class (not inline), so that an explicit instantiation definition can serve every
+// translation unit that declares it extern (see the end of this file).
+template <typename T>
+Summary LevenbergMarquardt<T>::solve(Problem<T>& p) {
+  using Clock = std::chrono::steady_clock;
+  const auto t_start = Clock::now();
+  auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  auto cpuSince = [](double c0) { return detail::threadSeconds() - c0; };
+  const double c_start = detail::threadSeconds();
+  Summary sum;
+  solved_ = lin_at_x_ = false;
+  sum.trace.reserve(static_cast<std::size_t>(std::max(0, opt_.max_iterations)));
+
+  // ---- setup: state, structure, buffers --------------------------------------------------
+  p.x_.resize(p.ambient_size_);
+  for (const auto& b : p.blocks_) Problem<T>::readBlock(b, p.x_.data() + b.ambient);
+  for (const auto& b : p.blocks_) {
+    if (!Problem<T>::validBlock(b, p.x_.data() + b.ambient)) {
+      sum.status = Status::kInvalidInitialState;
+      sum.time_total_s = since(t_start);
+      return sum;
+    }
+  }
+  p.prepareStructure();
+  const detail::Structure& s = p.structure_;
+  nr_ = s.nr, nl_ = s.nl;
+  sum.reduced_dim = nr_, sum.num_landmarks = nl_;
+  H_.setZero(nr_, nr_);
+  S_.setZero(nr_, nr_);
+  g_.setZero(nr_), b_.setZero(nr_), Dr_.setZero(nr_), dr_.setZero(nr_);
+  // V, gl, W are zeroed by the first linearisation.
+  V_.resize(9 * nl_), gl_.resize(3 * nl_), Dl_.assign(3 * nl_, T(0)), dl_.assign(3 * nl_, T(0));
+  Vinv_.resize(9 * nl_);
+  W_.resize(s.wsize);
+  // Spare normal equations for the speculative linearisation of a candidate (see solve).
+  H2_.setZero(nr_, nr_), g2_.setZero(nr_);
+  V2_.assign(9 * nl_, T(0)), gl2_.assign(3 * nl_, T(0));
+  W2_.resize(s.wsize);
+  int max_slots = 0;
+  for (int l = 0; l < nl_; ++l) max_slots = std::max(max_slots, s.slot_begin[l + 1] - s.slot_begin[l]);
+  Y_.assign(18 * max_slots, T(0));
+  prepareCompact(s);
+  x_cand_ = p.x_;
+  countFlops(s, sum);
+  sum.time_setup_s = cpuSince(c_start);
+
+  // ---- first linearisation --------------------------------------------------------------
+  double F = 0;
+  double t0 = detail::threadSeconds();
+  const bool lin_ok = linearize(p, p.x_.data(), F, true, false, &sum.excluded_residuals);
+  sum.time_linearize_s += cpuSince(t0);
+  excluded_ = sum.excluded_residuals;
+  lin_at_x_ = lin_ok;
+  solved_ = lin_ok;
+  solved_problem_ = &p;
+  sum.initial_cost = sum.final_cost = F;
+  if (!lin_ok) return finish(p, sum, Status::kNonFinite, t_start);
+  double gmax = gradientMaxNorm();
+  if (gmax <= opt_.gradient_tolerance) return finish(p, sum, Status::kGradientTolerance, t_start);
+
+  double lambda = opt_.initial_lambda, nu = 2.0;
+  bool fresh = true;
+  // After an accepted step the next candidate is linearised right away (into the spare
+  // buffers) instead of only evaluating its cost: when it is accepted too, that is the
+  // linearisation the next iteration needs and the cost pass is saved. After a rejection,
+  // and at the last iteration (where the final point is not re-linearised), only the cost
+  // is evaluated.
+  bool speculate = opt_.speculative_linearization;
+  int linear_failures = 0;
+  for (;;) {
+    if (opt_.interrupt && opt_.interrupt->load(std::memory_order_relaxed))
+      return finish(p, sum, Status::kInterrupted, t_start);
+    if (sum.iterations >= opt_.max_iterations) return finish(p, sum, Status::kMaxIterations, t_start);
+    if (since(t_start) >= opt_.max_time_s) return finish(p, sum, Status::kTimeBudget, t_start);
+    if (fresh) computeDiagonal();
+    IterationRecord rec;
+    rec.iteration = ++sum.iterations;
+    rec.lambda = lambda;
+    rec.gradient_max_norm = gmax;
+    rec.cost = F;
+    const bool ok = solveDamped(T(lambda), s, sum);
+    rec.linear_solver_ok = ok;
+    if (!ok) {
+      rec.candidate_cost = std::numeric_limits<double>::quiet_NaN();
+      lambda *= nu, nu *= 2.0, fresh = false;
+      record(sum, rec);
+      if (++linear_failures >= opt_.max_linear_failures) return finish(p, sum, Status::kLinearSolverFailure, t_start);
+      if (lambda > opt_.max_lambda) return finish(p, sum, Status::kDampingLimit, t_start);
+      continue;
+    }
+    linear_failures = 0;
+    // Step size and predicted decrease.
+    const double step_sq = double(dr_.squaredNorm()) + squaredNorm(dl_);
+    rec.step_norm = std::sqrt(step_sq);
+    double x_norm_sq = 0;
+    for (std::size_t i = 0; i < p.blocks_.size(); ++i) {
+      if (s.col[i] == detail::kFixedCol) continue;
+      const T* v = p.x_.data() + p.blocks_[i].ambient;
+      for (int k = 0; k < ambientDim(p.blocks_[i].manifold); ++k) x_norm_sq += double(v[k]) * double(v[k]);
+    }
+    if (rec.step_norm <= opt_.step_tolerance * (std::sqrt(x_norm_sq) + opt_.step_tolerance)) {
+      record(sum, rec);
+      return finish(p, sum, Status::kStepTolerance, t_start);
+    }
+    double gd = double(g_.dot(dr_)), dDd = 0;
+    for (int i = 0; i < nr_; ++i) dDd += double(Dr_[i]) * double(dr_[i]) * double(dr_[i]);
+    for (int i = 0; i < 3 * nl_; ++i) {
+      gd += double(gl_[i]) * double(dl_[i]);
+      dDd += double(Dl_[i]) * double(dl_[i]) * double(dl_[i]);
+    }
+    const double predicted = 0.5 * (lambda * dDd - gd);
+    // Candidate.
+    t0 = detail::threadSeconds();
+    p.plusImpl(p.x_.data(), dr_.data(), dl_.data(), x_cand_.data());
+    double F_new = 0;
+    bool cost_ok = true;
+    bool cand_lin = false;  // x_cand_ linearised into the current buffers, x's in the spare ones
+    if (speculate && sum.iterations < opt_.max_iterations) {
+      swapNormalEquations();
+      cand_lin = linearize(p, x_cand_.data(), F_new, false, sum.excluded_residuals == 0, nullptr);
+      sum.time_linearize_s += cpuSince(t0);
+      t0 = detail::threadSeconds();
+      // A failed linearisation: back to x's, and decide by the cost alone (as without it).
+      if (!cand_lin) swapNormalEquations(), F_new = 0;
+    }
+    if (!cand_lin) {
+      for (const auto& grp : p.groups_) cost_ok = cost_ok && grp->cost(x_cand_.data(), F_new);
+      F_new *= 0.5;
+    }
+    sum.time_cost_s += cpuSince(t0);
+    rec.candidate_cost = cost_ok ? F_new : std::numeric_limits<double>::quiet_NaN();
+    const double ratio = (cost_ok && std::isfinite(F_new) && predicted > 0) ? (F - F_new) / predicted
+                                                                           : -std::numeric_limits<double>::infinity();
+    rec.gain_ratio = ratio;
+    if (ratio > opt_.min_gain_ratio) {
+      rec.accepted = true;
+      ++sum.accepted_steps;
+      std::swap(p.x_, x_cand_);
+      lin_at_x_ = cand_lin;  // the linearisation in H_ is the candidate's, or still the old x's
+      const double dF = F - F_new;
+      const double F_old = F;
+      F = F_new;
+      rec.cost = F;
+      sum.final_cost = F;
+      const double c = 2.0 * ratio - 1.0;
+      lambda = std::max(opt_.min_lambda, lambda * std::max(1.0 / 3.0, 1.0 - c * c * c));
+      nu = 2.0;
+      record(sum, rec);
+      if (std::abs(dF) <= opt_.function_tolerance * F_old) return finish(p, sum, Status::kFunctionTolerance, t_start);
+      // The final point is not re-linearised when no further iteration can run.
+      if (sum.iterations >= opt_.max_iterations) return finish(p, sum, Status::kMaxIterations, t_start);
+      speculate = opt_.speculative_linearization;
+      if (!cand_lin) {
+        double F_lin = 0;
+        t0 = detail::threadSeconds();
+        // Every W slot, V and gl has a first writer unless residuals were excluded.
+        const bool relin_ok = linearize(p, p.x_.data(), F_lin, false, sum.excluded_residuals == 0, nullptr);
+        sum.time_linearize_s += cpuSince(t0);
+        if (!relin_ok) return finish(p, sum, Status::kNonFinite, t_start);
+        lin_at_x_ = true;
+      }
+      gmax = gradientMaxNorm();
+      fresh = true;
+      if (gmax <= opt_.gradient_tolerance) return finish(p, sum, Status::kGradientTolerance, t_start);
+    } else {
+      if (cand_lin) swapNormalEquations();  // back to the linearisation at x
+      speculate = false;
+      lambda *= nu, nu *= 2.0, fresh = false;
+      record(sum, rec);
+      if (lambda > opt_.max_lambda) return finish(p, sum, Status::kDampingLimit, t_start);
+    }
+  }
+}
+
+template <typename T>
+bool LevenbergMarquardt<T>::marginalCovariances(Problem<T>& p, const std::vector<BlockId>& blocks, std::vector<MatrixX>& cov) {
+  cov.clear();
+  if (!solved_ || &p != solved_problem_) return false;
+  const detail::Structure& s = p.structure_;
+  if (s.nr != nr_ || s.nl != nl_) return false;
+  for (BlockId b : blocks) {
+    if (b < 0 || b >= static_cast<BlockId>(s.col.size()) || s.col[std::size_t(b)] < 0) return false;
+    if (s.col[std::size_t(b)] + tangentDim(p.blocks_[std::size_t(b)].manifold) > nr_) return false;
+  }
+  if (!lin_at_x_) {
+    double F = 0;
+    if (!linearize(p, p.x_.data(), F, false, excluded_ == 0, nullptr)) return false;
+    lin_at_x_ = true;
+  }
+  Summary scratch;
+  if (!solveDamped(T(0), s, scratch)) return false;  // S_ now holds U (upper triangle)
+  for (BlockId b : blocks) {
+    const int c = s.col[std::size_t(b)], d = tangentDim(p.blocks_[std::size_t(b)].manifold);
+    MatrixX Y = MatrixX::Zero(nr_, d);
+    Y.block(c, 0, d, d).setIdentity();
+    S_.template triangularView<Eigen::Upper>().transpose().solveInPlace(Y);
+    if (!Y.allFinite()) {
+      cov.clear();
+      return false;
+    }
+    cov.push_back(Y.transpose() * Y);
+  }
+  return true;
+}
+
+template <typename T>
+bool LevenbergMarquardt<T>::linearize(Problem<T>& p, const T* x, double& F, bool first, bool assign, int* excluded) {
+  H_.setZero();
+  g_.setZero();
+  if (!assign) {
+    std::fill(V_.begin(), V_.end(), T(0));
+    std::fill(gl_.begin(), gl_.end(), T(0));
+    std::fill(W_.begin(), W_.end(), T(0));
+  }
+  detail::NormalEquations<T> ne{nr_, H_.data(), g_.data(), V_.data(), gl_.data(), W_.data()};
+  double c = 0;
+  int ex = 0;
+  for (const auto& grp : p.groups_)
+    if (!grp->linearize(x, ne, c, first, assign, ex)) return false;
+  if (excluded) *excluded = ex;
+  F = 0.5 * c;
+  if (!std::isfinite(F) || !g_.allFinite() || !H_.diagonal().allFinite()) return false;
+  for (const T& v : gl_)
+    if (!std::isfinite(double(v))) return false;
+  for (int l = 0; l < nl_; ++l)
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(double(V_[9 * l + 4 * k]))) return false;
+  return true;
+}
+
+template <typename T>
+bool LevenbergMarquardt<T>::solveDamped(T lambda, const detail::Structure& s, Summary& sum) {
+  double t0 = detail::threadSeconds();
+  S_ = H_;  // same size: no allocation
+  for (int i = 0; i < nr_; ++i) S_(i, i) += lambda * Dr_[i];
+  b_ = -g_;
+  Sc_.setZero();
+  for (int l = 0; l < nl_; ++l) {
+    Mat3<T> Vd = Eigen::Map<const Mat3<T>>(V_.data() + 9 * l);
+    for (int k = 0; k < 3; ++k) Vd(k, k) += lambda * Dl_[3 * l + k];
+    const Eigen::LLT<Mat3<T>> llt(Vd);
+    if (llt.info() != Eigen::Success) {
+      sum.time_schur_s += detail::threadSeconds() - t0;
+      return false;
+    }
+    Eigen::Map<Mat3<T>> Vinv(Vinv_.data() + 9 * l);
+    Vinv = llt.solve(Mat3<T>::Identity());
+    const Vec3<T> q = Vinv * Eigen::Map<const Vec3<T>>(gl_.data() + 3 * l);
+    const int s0 = s.slot_begin[l], s1 = s.slot_begin[l + 1];
+    for (int i = s0; i < s1; ++i) {
+      T* Yi = Y_.data() + 18 * (i - s0);
+      if (s.slot_dim[i] == 6) couplingTerms<6>(W_.data() + s.slot_woff[i], Vinv, q, s.slot_col[i], Yi);
+      else couplingTerms<3>(W_.data() + s.slot_woff[i], Vinv, q, s.slot_col[i], Yi);
+    }
+    for (int i = s0; i < s1; ++i) {
+      const T* Yi = Y_.data() + 18 * (i - s0);
+      const int di = s.slot_dim[i], ci = slot_cc_[i];
+      if (di == 6) schurDiag<6>(ci, Yi, W_.data() + s.slot_woff[i]);
+      else schurDiag<3>(ci, Yi, W_.data() + s.slot_woff[i]);
+      for (int j = i + 1; j < s1; ++j) schurPairDyn(di, s.slot_dim[j], ci, slot_cc_[j], Yi, W_.data() + s.slot_woff[j]);
+    }
+  }
+  // S -= Sc (upper triangles; the compact order is the reduced order).
+  for (int j = 0; j < nc_; ++j) {
+    T* Sj = S_.data() + std::size_t(full_of_[j]) * nr_;
+    const T* Scj = Sc_.data() + std::size_t(j) * nc_;
+    for (int i = 0; i <= j; ++i) Sj[full_of_[i]] -= Scj[i];
+  }
+  ++sum.schur_builds;
+  const double t1 = detail::threadSeconds();
+  sum.time_schur_s += t1 - t0;
+  if (nr_ > 0) {
+    Eigen::Ref<MatrixX> Sref(S_);
+    Eigen::LLT<Eigen::Ref<MatrixX>, Eigen::Upper> chol(Sref);
+    if (chol.info() != Eigen::Success) {
+      sum.time_cholesky_s += detail::threadSeconds() - t1;
+      return false;
+    }
+    dr_ = b_;
+    chol.solveInPlace(dr_);
+    if (!dr_.allFinite()) return false;
+  }
+  const double t2 = detail::threadSeconds();
+  sum.time_cholesky_s += t2 - t1;
+  for (int l = 0; l < nl_; ++l) {
+    Vec3<T> r = -Eigen::Map<const Vec3<T>>(gl_.data() + 3 * l);
+    for (int i = s.slot_begin[l]; i < s.slot_begin[l + 1]; ++i) {
+      if (s.slot_dim[i] == 6) backTerm<6>(W_.data() + s.slot_woff[i], s.slot_col[i], r);
+      else backTerm<3>(W_.data() + s.slot_woff[i], s.slot_col[i], r);
+    }
+    Eigen::Map<Vec3<T>>(dl_.data() + 3 * l) = Eigen::Map<const Mat3<T>>(Vinv_.data() + 9 * l) * r;
+  }
+  sum.time_backsub_s += detail::threadSeconds() - t2;
+  return true;
+}
+
 /// Convenience: solve with the given options.
 template <typename T>
 Summary solve(Problem<T>& problem, const Options& options = {}) {
@@ -603,3 +617,10 @@ Summary solve(Problem<T>& problem, const Options& options = {}) {
 }
 
 }  // namespace furrow::solver
+
+#if defined(FURROW_SOLVER_EXTERN_TEMPLATES)
+// Build-time option of furrow's own tests: the solver for float and double is instantiated once
+// (tests/support/solver_instances.cpp) instead of in every test source that uses it.
+extern template class furrow::solver::LevenbergMarquardt<float>;
+extern template class furrow::solver::LevenbergMarquardt<double>;
+#endif

@@ -101,13 +101,78 @@ struct Structure {
   }
 };
 
-/// Upper triangle of H(c.., c..) += Jᵀ J (the lower triangle of the diagonal blocks of H is
-/// never read: S copies H and is factored from its upper triangle).
-template <typename T, typename JA>
-inline void addGramUpper(T* H, int ld, const JA& Ja) {
-  constexpr int D = JA::ColsAtCompileTime;
+// Kernels of the per-block work of Group, on raw column-major storage. Each is instantiated
+// once per shape (R, D...), not once per (block a, block b) pair of every functor type: GCC 12
+// spends most of a test source's compile time in overload resolution of the Eigen expressions
+// inside the per-block lambdas, so those lambdas only compute offsets and call these.
+
+/// Upper triangle of H(c.., c..) += Jᵀ J, J R x D (the lower triangle of the diagonal blocks of
+/// H is never read: S copies H and is factored from its upper triangle).
+template <typename T, int R, int D>
+inline void addGramUpper(T* H, int ld, const T* Jp) {
+  const Eigen::Map<const Mat<T, R, D>> J(Jp);
   for (int c = 0; c < D; ++c)
-    for (int r = 0; r <= c; ++r) H[r + c * ld] += Ja.col(r).dot(Ja.col(c));
+    for (int r = 0; r <= c; ++r) H[r + c * ld] += J.col(r).dot(J.col(c));
+}
+/// out (D) = Jᵀ r (set) or += Jᵀ r, J R x D.
+template <typename T, int R, int D>
+inline void addJtr(T* out, const T* Jp, const T* rp, bool set) {
+  const Eigen::Map<const Mat<T, R, D>> J(Jp);
+  const Eigen::Map<const Mat<T, R, 1>> r(rp);
+  Eigen::Map<Mat<T, D, 1>> o(out);
+  if (set) o.noalias() = J.transpose() * r;
+  else o.noalias() += J.transpose() * r;
+}
+/// out (DA x DB, column stride ld) += Jaᵀ Jb; Ja R x DA, Jb R x DB.
+template <typename T, int R, int DA, int DB>
+inline void addJtJ(T* out, int ld, const T* Jap, const T* Jbp) {
+  const Eigen::Map<const Mat<T, R, DA>> Ja(Jap);
+  const Eigen::Map<const Mat<T, R, DB>> Jb(Jbp);
+  Eigen::Map<Mat<T, DA, DB>, 0, Eigen::OuterStride<>> o(out, Eigen::OuterStride<>(ld));
+  o.noalias() += Ja.transpose() * Jb;
+}
+/// out (DA x DB, contiguous) = Jaᵀ Jb (set) or += Jaᵀ Jb.
+template <typename T, int R, int DA, int DB>
+inline void addJtJPacked(T* out, const T* Jap, const T* Jbp, bool set) {
+  const Eigen::Map<const Mat<T, R, DA>> Ja(Jap);
+  const Eigen::Map<const Mat<T, R, DB>> Jb(Jbp);
+  Eigen::Map<Mat<T, DA, DB>> o(out);
+  if (set) o.noalias() = Ja.transpose() * Jb;
+  else o.noalias() += Ja.transpose() * Jb;
+}
+/// J (R x D) ← diag(d) J.
+template <typename T, int R, int D>
+inline void scaleRows(T* Jp, const Mat<T, R, 1>& d) {
+  Eigen::Map<Mat<T, R, D>> J(Jp);
+  J = d.asDiagonal() * J;
+}
+/// J (R x D) ← L J (L diagonal when `diag`), then times `scale` unless it is 1.
+template <typename T, int R, int D>
+inline void whiten(T* Jp, const Mat<T, R, R>& L, bool diag, T scale) {
+  Eigen::Map<Mat<T, R, D>> J(Jp);
+  if (diag) J = L.diagonal().asDiagonal() * J;
+  else J = (L * J).eval();
+  if (scale != T(1)) J *= scale;
+}
+/// J (R x D) ← the robust correction of the whitened L J (loss.hpp), rw the whitened residual.
+template <typename T, int R, int D>
+inline void whitenCorrect(T* Jp, const Mat<T, R, R>& L, bool diag, const Corrector<T>& corr, const Mat<T, R, 1>& rw) {
+  whiten<T, R, D>(Jp, L, diag, T(1));
+  Eigen::Map<Mat<T, R, D>> J(Jp);
+  corr.correctJacobian(rw, J);
+}
+/// Jout(row.., c..) += the corrected L J (J R x D), for the dense reference evaluation.
+template <typename T, int R, int D>
+inline void denseBlock(Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>& Jout, int row, int c, const T* Jp,
+                       const Mat<T, R, R>& L, const Corrector<T>& corr, const Mat<T, R, 1>& rw) {
+  Mat<T, R, D> Jk = L * Eigen::Map<const Mat<T, R, D>>(Jp);
+  corr.correctJacobian(rw, Jk);
+  Jout.template block<R, D>(row, c) += Jk;
+}
+/// All entries of J (R x D) finite.
+template <typename T, int R, int D>
+inline bool allFinite(const T* Jp) {
+  return Eigen::Map<const Mat<T, R, D>>(Jp).allFinite();
 }
 
 template <typename T>
@@ -280,7 +345,7 @@ class Group final : public GroupBase<T> {
         bool good = ok && r.allFinite();
         if (good)
           staticFor<0, N>([&](auto K) {
-            if (e.col[K] != kFixedCol) good = good && J.template middleCols<kTan[K]>(kOff[K]).allFinite();
+            if (e.col[K] != kFixedCol) good = good && allFinite<T, R, kTan[K]>(J.data() + R * kOff[K]);
           });
         if (!good) {
           e.excluded = true;
@@ -313,12 +378,7 @@ class Group final : public GroupBase<T> {
         } else {
           plain = false;
           staticFor<0, N>([&](auto K) {
-            if (e.col[K] != kFixedCol) {
-              auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
-              if (diag) Jk = L.diagonal().asDiagonal() * Jk;
-              else Jk = (L * Jk).eval();
-              corr.correctJacobian(rw, Jk);
-            }
+            if (e.col[K] != kFixedCol) whitenCorrect<T, R, kTan[K]>(J.data() + R * kOff[K], L, diag, corr, rw);
           });
           corr.correctResidual(rc);
         }
@@ -327,18 +387,11 @@ class Group final : public GroupBase<T> {
         if (diag) {
           const Residual d = jscale * L.diagonal();
           staticFor<0, N>([&](auto K) {
-            if (e.col[K] != kFixedCol) {
-              auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
-              Jk = d.asDiagonal() * Jk;
-            }
+            if (e.col[K] != kFixedCol) scaleRows<T, R, kTan[K]>(J.data() + R * kOff[K], d);
           });
         } else {
           staticFor<0, N>([&](auto K) {
-            if (e.col[K] != kFixedCol) {
-              auto Jk = J.template middleCols<kTan[K]>(kOff[K]);
-              Jk = (L * Jk).eval();
-              if (jscale != T(1)) Jk *= jscale;
-            }
+            if (e.col[K] != kFixedCol) whiten<T, R, kTan[K]>(J.data() + R * kOff[K], L, false, jscale);
           });
         }
       }
@@ -406,10 +459,8 @@ class Group final : public GroupBase<T> {
       if (Jout) {
         staticFor<0, N>([&](auto K) {
           if (e.col[K] == kFixedCol) return;
-          Mat<T, R, kTan[K]> Jk = L * J.template middleCols<kTan[K]>(kOff[K]);
-          corr.correctJacobian(rw, Jk);
           const int c = e.col[K] == kLandmarkCol ? s.nr + 3 * e.lm : e.col[K];
-          Jout->template block<R, kTan[K]>(row, c) += Jk;
+          denseBlock<T, R, kTan[K]>(*Jout, row, c, J.data() + R * kOff[K], L, corr, rw);
         });
       }
       row += R;
@@ -422,58 +473,38 @@ class Group final : public GroupBase<T> {
   // writer of V, gl and of a W slot stores instead of adding).
   static void accumulate(const Entry& e, const Jacobian& J, const Residual& r, NormalEquations<T>& ne, bool assign) {
     const int nr = ne.nr;
-    bool set_l = assign && e.first_l;
+    const bool set_l = assign && e.first_l;
     staticFor<0, N>([&](auto A) {
       constexpr int a = decltype(A)::value;
       constexpr int da = kTan[a];
       const int ca = e.col[a];
       if (ca == kFixedCol) return;
-      const auto Ja = J.template middleCols<da>(kOff[a]);
+      const T* Ja = J.data() + R * kOff[a];
       if (ca == kLandmarkCol) {
-        if constexpr (da == 3) {
-          Eigen::Map<Vec3<T>> gl(ne.gl + 3 * e.lm);
-          if (set_l) gl.noalias() = Ja.transpose() * r;
-          else gl.noalias() += Ja.transpose() * r;
-        }
+        if constexpr (da == 3) addJtr<T, R, 3>(ne.gl + 3 * e.lm, Ja, r.data(), set_l);
       } else {
-        Eigen::Map<Mat<T, da, 1>>(ne.g + ca).noalias() += Ja.transpose() * r;
+        addJtr<T, R, da>(ne.g + ca, Ja, r.data(), false);
       }
       staticFor<a, N>([&](auto B) {
         constexpr int b = decltype(B)::value;
         constexpr int db = kTan[b];
         const int cb = e.col[b];
         if (cb == kFixedCol) return;
-        const auto Jb = J.template middleCols<db>(kOff[b]);
+        const T* Jb = J.data() + R * kOff[b];
         if constexpr (a == b) {
           if (ca == kLandmarkCol) {
-            if constexpr (da == 3) {
-              Eigen::Map<Mat3<T>> V(ne.V + 9 * e.lm);
-              if (set_l) V.noalias() = Ja.transpose() * Ja;
-              else V.noalias() += Ja.transpose() * Ja;
-            }
+            if constexpr (da == 3) addJtJPacked<T, R, 3, 3>(ne.V + 9 * e.lm, Ja, Ja, set_l);
           } else {
-            addGramUpper(ne.H + ca + ca * nr, nr, Ja);
+            addGramUpper<T, R, da>(ne.H + ca + ca * nr, nr, Ja);
           }
+        } else if (ca == kLandmarkCol) {
+          if constexpr (da == 3) addJtJPacked<T, R, 3, db>(ne.W + e.woff[b], Ja, Jb, assign && e.first_w[b]);
+        } else if (cb == kLandmarkCol) {
+          if constexpr (db == 3) addJtJPacked<T, R, 3, da>(ne.W + e.woff[a], Jb, Ja, assign && e.first_w[a]);
+        } else if (ca < cb) {
+          addJtJ<T, R, da, db>(ne.H + ca + cb * nr, nr, Ja, Jb);
         } else {
-          if (ca == kLandmarkCol) {
-            if constexpr (da == 3) {
-              Eigen::Map<Mat<T, 3, db>> W(ne.W + e.woff[b]);
-              if (assign && e.first_w[b]) W.noalias() = Ja.transpose() * Jb;
-              else W.noalias() += Ja.transpose() * Jb;
-            }
-          } else if (cb == kLandmarkCol) {
-            if constexpr (db == 3) {
-              Eigen::Map<Mat<T, 3, da>> W(ne.W + e.woff[a]);
-              if (assign && e.first_w[a]) W.noalias() = Jb.transpose() * Ja;
-              else W.noalias() += Jb.transpose() * Ja;
-            }
-          } else if (ca < cb) {
-            Eigen::Map<Mat<T, da, db>, 0, Eigen::OuterStride<>> Hb(ne.H + ca + cb * nr, Eigen::OuterStride<>(nr));
-            Hb.noalias() += Ja.transpose() * Jb;
-          } else {
-            Eigen::Map<Mat<T, db, da>, 0, Eigen::OuterStride<>> Hb(ne.H + cb + ca * nr, Eigen::OuterStride<>(nr));
-            Hb.noalias() += Jb.transpose() * Ja;
-          }
+          addJtJ<T, R, db, da>(ne.H + cb + ca * nr, nr, Jb, Ja);
         }
       });
     });
