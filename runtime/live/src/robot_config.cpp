@@ -1,123 +1,23 @@
 #include "furrow/live/robot_config.hpp"
 
 #include <arpa/inet.h>
-#include <yaml-cpp/yaml.h>
 
 #include <cctype>
-#include <cmath>
-#include <map>
-#include <set>
-#include <sstream>
 
 #include "furrow/common/error.hpp"
+#include "furrow/slam/yaml_keys.hpp"
 
 namespace furrow::live {
 namespace fs = std::filesystem;
 
 namespace {
-
-/// Flat key → node map with line numbers; every accessor marks its key as used.
-class Fields {
- public:
-  Fields(const fs::path& file, const YAML::Node& root) : file_(file) {
-    if (!root.IsMap()) fail("the file must be a YAML mapping of keys", 0);
-    for (auto it = root.begin(); it != root.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
-      const int line = it->first.Mark().line + 1;
-      if (nodes_.count(key)) fail("key '" + key + "' appears twice", line);
-      if (!it->second.IsScalar()) fail("key '" + key + "': a single value is expected (keys are flat, e.g. gnss.baud)", line);
-      nodes_[key] = it->second;
-      lines_[key] = line;
-    }
-  }
-  [[noreturn]] void fail(const std::string& what, int line) const {
-    std::ostringstream os;
-    os << file_.string();
-    if (line > 0) os << ":" << line;
-    os << ": " << what;
-    throw InvalidInput(os.str());
-  }
-  [[noreturn]] void failKey(const std::string& key, const std::string& what) const {
-    fail("key '" + key + "': " + what, lines_.count(key) ? lines_.at(key) : 0);
-  }
-  bool has(const std::string& k) const { return nodes_.count(k) != 0; }
-
-  double number(const std::string& key, double def, double lo, double hi, const char* unit) {
-    used_.insert(key);
-    if (!has(key)) return def;
-    double v = 0;
-    try {
-      v = nodes_.at(key).as<double>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "a number is expected");
-    }
-    if (!std::isfinite(v) || v < lo || v > hi) {
-      std::ostringstream os;
-      os << "value " << v << " is outside the plausible range [" << lo << ", " << hi << "] " << unit << " (check the units)";
-      failKey(key, os.str());
-    }
-    return v;
-  }
-  int integer(const std::string& key, int def, int lo, int hi) {
-    used_.insert(key);
-    if (!has(key)) return def;
-    int v = 0;
-    try {
-      v = nodes_.at(key).as<int>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "an integer is expected");
-    }
-    if (v < lo || v > hi)
-      failKey(key, "value " + std::to_string(v) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-    return v;
-  }
-  int oneOf(const std::string& key, int def, std::initializer_list<int> allowed) {
-    const int v = integer(key, def, -1'000'000, 1'000'000);
-    for (int a : allowed)
-      if (a == v) return v;
-    std::string list;
-    for (int a : allowed) list += (list.empty() ? "" : ", ") + std::to_string(a);
-    failKey(key, "value " + std::to_string(v) + " is not one of " + list);
-  }
-  bool boolean(const std::string& key, bool def) {
-    used_.insert(key);
-    if (!has(key)) return def;
-    try {
-      return nodes_.at(key).as<bool>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "true or false is expected");
-    }
-  }
-  std::string text(const std::string& key, const std::string& def) {
-    used_.insert(key);
-    if (!has(key)) return def;
-    const YAML::Node& n = nodes_.at(key);
-    if (n.IsNull()) return {};
-    return n.as<std::string>();
-  }
-  void rejectUnknown() const {
-    for (const auto& [key, node] : nodes_)
-      if (!used_.count(key)) failKey(key, "unknown key (see runtime/live/include/furrow/live/robot_config.hpp)");
-  }
-
- private:
-  fs::path file_;
-  std::map<std::string, YAML::Node> nodes_;
-  std::map<std::string, int> lines_;
-  std::set<std::string> used_;
-};
-
+/// The line speeds termios has constants for [bit/s].
+constexpr std::initializer_list<int> kBauds = {4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
 }  // namespace
 
 RobotConfig loadRobotConfig(const fs::path& file) {
   if (!fs::is_regular_file(file)) throw InvalidInput(file.string() + ": no such file");
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(file.string());
-  } catch (const YAML::Exception& e) {
-    throw InvalidInput(file.string() + ": not valid YAML: " + e.what());
-  }
-  Fields k(file, root);
+  slam::YamlKeys k(file, slam::loadYamlFile(file), /*scalars_only=*/true);
   RobotConfig c;
   c.source = file;
   c.name = k.text("name", file.stem().string());
@@ -129,7 +29,7 @@ RobotConfig loadRobotConfig(const fs::path& file) {
     c.rig = r.is_absolute() ? r : file.parent_path() / r;
   }
   c.gnss.device = k.text("gnss.device", c.gnss.device);
-  c.gnss.baud = k.oneOf("gnss.baud", c.gnss.baud, {4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600});
+  c.gnss.baud = k.oneOf("gnss.baud", c.gnss.baud, kBauds);
   c.gnss.rate_hz = k.number("gnss.rate_hz", c.gnss.rate_hz, 0.1, 100.0, "Hz");
   c.gnss.latency_ms = k.number("gnss.latency_ms", c.gnss.latency_ms, 0.0, 1000.0, "ms");
   c.imu.i2c = k.text("imu.i2c", c.imu.i2c);
@@ -164,7 +64,7 @@ RobotConfig loadRobotConfig(const fs::path& file) {
   c.publish.health_period_s = k.number("publish.health_period_s", c.publish.health_period_s, 0.1, 3600.0, "s");
   c.hil.gnss_latency_ms = k.number("hil.gnss_latency_ms", c.hil.gnss_latency_ms, 0.0, 1000.0, "ms");
   c.hil.start_delay_s = k.number("hil.start_delay_s", c.hil.start_delay_s, 0.0, 60.0, "s");
-  k.rejectUnknown();
+  k.rejectUnknown({}, " (see runtime/live/include/furrow/live/robot_config.hpp)");
   return c;
 }
 

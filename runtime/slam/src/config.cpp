@@ -3,152 +3,39 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
-#include <fstream>
-#include <map>
-#include <set>
-#include <sstream>
+#include <optional>
+#include <string>
 
 #include "furrow/common/error.hpp"
+#include "furrow/slam/yaml_keys.hpp"
 
 namespace furrow::slam {
 namespace fs = std::filesystem;
 
 namespace {
 
-/// The flat key → node map of a rig file, with the line of each key, and the keys used.
-class Keys {
- public:
-  Keys(const fs::path& file, const YAML::Node& root) : file_(file) {
-    if (!root.IsMap()) fail("the file must be a YAML mapping of keys", 0);
-    for (auto it = root.begin(); it != root.end(); ++it) {
-      const std::string key = it->first.as<std::string>();
-      const int line = it->first.Mark().line + 1;
-      if (nodes_.count(key)) fail("key '" + key + "' appears twice", line);
-      nodes_[key] = it->second;
-      lines_[key] = line;
-    }
-  }
+using Keys = YamlKeys;  // the shared reader (yaml_keys.hpp)
 
-  [[noreturn]] void fail(const std::string& what, int line) const {
-    std::ostringstream os;
-    os << file_.string();
-    if (line > 0) os << ":" << line;
-    os << ": " << what;
-    throw InvalidInput(os.str());
-  }
-  [[noreturn]] void failKey(const std::string& key, const std::string& what) const {
-    fail("key '" + key + "': " + what, lines_.count(key) ? lines_.at(key) : 0);
-  }
+/// A 4x4 row-major rigid transform (plain list or OpenCV matrix); nullopt when absent.
+std::optional<SE3d> transform(Keys& k, const std::string& key) {
+  const auto v = k.numbers(key, 16);
+  if (!v) return std::nullopt;
+  Eigen::Matrix4d M;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) M(r, c) = (*v)[std::size_t(4 * r + c)];
+  const Eigen::Matrix3d R = M.topLeftCorner<3, 3>();
+  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-3 || R.determinant() < 0)
+    k.failKey(key, "the rotation part is not a rotation");
+  if (M.row(3).transpose() != Eigen::Vector4d(0, 0, 0, 1)) k.failKey(key, "the last row must be [0 0 0 1]");
+  if (M.topRightCorner<3, 1>().norm() > 5.0) k.failKey(key, "translation over 5 m (check the units: metres)");
+  return SE3d::fromMatrix(M);
+}
 
-  bool has(const std::string& key) const { return nodes_.count(key) != 0; }
-
-  double number(const std::string& key, std::optional<double> def, double lo, double hi, const char* unit) {
-    used_.insert(key);
-    if (!has(key)) {
-      if (!def) fail("missing required key '" + key + "' [" + unit + "]", 0);
-      return *def;
-    }
-    double v;
-    try {
-      v = nodes_.at(key).as<double>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "a number is expected");
-    }
-    if (!std::isfinite(v)) failKey(key, "must be finite");
-    if (v < lo || v > hi) {
-      std::ostringstream os;
-      os << "value " << v << " is outside the plausible range [" << lo << ", " << hi << "] " << unit
-         << " (check the units)";
-      failKey(key, os.str());
-    }
-    return v;
-  }
-  int integer(const std::string& key, int def, int lo, int hi) {
-    used_.insert(key);
-    if (!has(key)) return def;
-    int v;
-    try {
-      v = nodes_.at(key).as<int>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "an integer is expected");
-    }
-    if (v < lo || v > hi)
-      failKey(key, "value " + std::to_string(v) + " is outside [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-    return v;
-  }
-  std::string text(const std::string& key, const std::string& def) {
-    used_.insert(key);
-    if (!has(key)) return def;
-    try {
-      return nodes_.at(key).as<std::string>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "a string is expected");
-    }
-  }
-  /// A list of n numbers, either a plain sequence or an OpenCV matrix {rows, cols, data}.
-  std::optional<std::vector<double>> numbers(const std::string& key, std::size_t n) {
-    used_.insert(key);
-    if (!has(key)) return std::nullopt;
-    const YAML::Node node = nodes_.at(key);
-    YAML::Node data = node;
-    if (node.IsMap()) {
-      if (!node["data"]) failKey(key, "matrix without 'data'");
-      data = node["data"];
-    }
-    std::vector<double> v;
-    try {
-      v = data.as<std::vector<double>>();
-    } catch (const YAML::Exception&) {
-      failKey(key, "a list of numbers is expected");
-    }
-    if (v.size() != n) failKey(key, std::to_string(n) + " numbers expected, got " + std::to_string(v.size()));
-    for (double x : v)
-      if (!std::isfinite(x)) failKey(key, "must be finite");
-    return v;
-  }
-  std::optional<SE3d> transform(const std::string& key) {
-    const auto v = numbers(key, 16);
-    if (!v) return std::nullopt;
-    Eigen::Matrix4d M;
-    for (int r = 0; r < 4; ++r)
-      for (int c = 0; c < 4; ++c) M(r, c) = (*v)[std::size_t(4 * r + c)];
-    const Eigen::Matrix3d R = M.topLeftCorner<3, 3>();
-    if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > 1e-3 || R.determinant() < 0)
-      failKey(key, "the rotation part is not a rotation");
-    if (M.row(3).transpose() != Eigen::Vector4d(0, 0, 0, 1)) failKey(key, "the last row must be [0 0 0 1]");
-    if (M.topRightCorner<3, 1>().norm() > 5.0) failKey(key, "translation over 5 m (check the units: metres)");
-    return SE3d::fromMatrix(M);
-  }
-  void rejectUnknown() const {
-    for (const auto& [key, node] : nodes_) {
-      if (used_.count(key)) continue;
-      if (key.rfind("Viewer.", 0) == 0 || key.rfind("System.", 0) == 0 || key == "File.version" ||
-          key == "Camera.RGB" || key == "IMU.InsertKFsWhenLost" || key == "Camera.newWidth" ||
-          key == "Camera.newHeight")
-        continue;  // ORB-SLAM3 keys that mean nothing here
-      failKey(key, "unknown key");
-    }
-  }
-
- private:
-  fs::path file_;
-  std::map<std::string, YAML::Node> nodes_;
-  std::map<std::string, int> lines_;
-  std::set<std::string> used_;
-};
-
-YAML::Node loadYamlFile(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw InvalidInput(file.string() + ": cannot open file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string text = ss.str();
-  if (text.rfind("%YAML:", 0) == 0) text.replace(0, text.find('\n'), "");  // OpenCV's header
-  try {
-    return YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw InvalidInput(file.string() + ":" + std::to_string(e.mark.line + 1) + ": YAML: " + e.msg);
-  }
+/// ORB-SLAM3 keys that mean nothing here (accepted, unused).
+bool orbSlam3Key(const std::string& key) {
+  return key.rfind("Viewer.", 0) == 0 || key.rfind("System.", 0) == 0 || key == "File.version" ||
+         key == "Camera.RGB" || key == "IMU.InsertKFsWhenLost" || key == "Camera.newWidth" ||
+         key == "Camera.newHeight";
 }
 
 PinholeCamera readCamera(Keys& k, const std::string& prefix, const PinholeCamera* fallback, int width,
@@ -197,8 +84,8 @@ RigConfig loadRigConfig(const fs::path& file) {
     k.fail("missing required key 'Stereo.b' [m] (or 'Camera.bf' [px*m])", 0);
   }
   cfg.th_depth_baselines = k.number("Stereo.ThDepth", 40.0, 1.0, 1000.0, "baselines");
-  cfg.T_c1_c2 = k.transform("Stereo.T_c1_c2");
-  const auto T_b_c1 = k.transform("IMU.T_b_c1");
+  cfg.T_c1_c2 = transform(k, "Stereo.T_c1_c2");
+  const auto T_b_c1 = transform(k, "IMU.T_b_c1");
   if (!T_b_c1) k.fail("missing required key 'IMU.T_b_c1' (left camera to body, 4x4 row-major)", 0);
   cfg.T_B_C = *T_b_c1;
 
@@ -250,7 +137,7 @@ RigConfig loadRigConfig(const fs::path& file) {
   cfg.local_ba_window = k.integer("LocalBA.window", 10, 2, 25);
   cfg.local_ba_iterations = k.integer("LocalBA.iterations", 10, 1, 100);
 
-  k.rejectUnknown();
+  k.rejectUnknown(orbSlam3Key);
   return cfg;
 }
 
