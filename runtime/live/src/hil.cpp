@@ -1,18 +1,12 @@
 #include "furrow/live/hil.hpp"
 
-#include <fcntl.h>
-#include <pty.h>
-#include <termios.h>
 #include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <cmath>
-#include <limits>
-#include <optional>
 #include <cerrno>
-#include <cstring>
 #include <fstream>
+#include <optional>
 #include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
@@ -20,12 +14,15 @@
 #include "furrow/common/error.hpp"
 #include "furrow/drivers/gnss/nmea.hpp"
 #include "furrow/drivers/io/byte_stream.hpp"
+#include "tty.hpp"
 
 namespace furrow::live {
 namespace fs = std::filesystem;
 
 namespace {
 constexpr TimeNs kNsPerDay = 86'400'000'000'000LL;
+constexpr TimeNs kStopPollNs = 20'000'000;    ///< sleepUntilMono checks its stop flag this often [ns]
+constexpr TimeNs kPtyFullRetryNs = 1'000'000;  ///< wait before writing again to a full pty [ns]
 
 /// Splits "a,b,c" (no quoting in these files).
 std::vector<std::string> splitCsv(const std::string& line) {
@@ -36,29 +33,6 @@ std::vector<std::string> splitCsv(const std::string& line) {
   return out;
 }
 
-TimeNs parseStamp(const std::string& s, const fs::path& file, std::size_t line) {
-  std::size_t used = 0;
-  long long v = 0;
-  try {
-    v = std::stoll(s, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0) throw InvalidInput(file.string() + ":" + std::to_string(line) + ": bad time stamp '" + s + "'");
-  return v;
-}
-
-double parseDouble(const std::string& s, const fs::path& file, std::size_t line) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(s, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || !std::isfinite(v)) throw InvalidInput(file.string() + ":" + std::to_string(line) + ": bad number '" + s + "'");
-  return v;
-}
 }  // namespace
 
 bool sleepUntilMono(TimeNs t_ns, const std::atomic<bool>* stop) {
@@ -66,7 +40,7 @@ bool sleepUntilMono(TimeNs t_ns, const std::atomic<bool>* stop) {
     if (stop && stop->load()) return false;
     const TimeNs now = drivers::io::monotonicNowNs();
     if (now >= t_ns) return true;
-    const TimeNs step = std::min<TimeNs>(t_ns - now, 20'000'000);
+    const TimeNs step = std::min<TimeNs>(t_ns - now, kStopPollNs);
     timespec ts{};
     ts.tv_sec = static_cast<time_t>(step / 1'000'000'000LL);
     ts.tv_nsec = static_cast<long>(step % 1'000'000'000LL);
@@ -74,42 +48,19 @@ bool sleepUntilMono(TimeNs t_ns, const std::atomic<bool>* stop) {
   }
 }
 
-TimeNs sequenceStartNs(const fs::path& dir) {
-  const fs::path f = dir / "mav0/imu0/data.csv";
-  std::ifstream in(f);
-  if (!in) throw InvalidInput(f.string() + ": cannot read");
-  std::string line;
-  std::size_t n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.empty() || line[0] == '#') continue;
-    return parseStamp(splitCsv(line).at(0), f, n);
-  }
-  throw InvalidInput(f.string() + ": no sample");
+TimeNs sequenceStartNs(const slam::AslDataset& seq) {
+  if (seq.imu.empty()) throw InvalidInput((seq.root / "mav0/imu0/data.csv").string() + ": no sample");
+  return seq.imu.front().t_ns;
 }
 
-drivers::imu::EmulatorPlayback loadImuPlayback(const fs::path& dir, const HilClock& clock, TimeNs from_seq_ns,
+drivers::imu::EmulatorPlayback loadImuPlayback(const slam::AslDataset& seq, const HilClock& clock, TimeNs from_seq_ns,
                                                TimeNs to_seq_ns) {
-  const fs::path f = dir / "mav0/imu0/data.csv";
-  std::ifstream in(f);
-  if (!in) throw InvalidInput(f.string() + ": cannot read");
   drivers::imu::EmulatorPlayback p;
-  std::string line;
-  std::size_t n = 0;
-  TimeNs last = std::numeric_limits<TimeNs>::min();
-  while (std::getline(in, line)) {
-    ++n;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty() || line[0] == '#') continue;
-    const auto c = splitCsv(line);
-    if (c.size() < 7) throw InvalidInput(f.string() + ":" + std::to_string(n) + ": 7 columns expected");
-    const TimeNs t = parseStamp(c[0], f, n);
-    if (t <= last) throw InvalidInput(f.string() + ":" + std::to_string(n) + ": time not increasing");
-    last = t;
-    if (t < from_seq_ns || t > to_seq_ns) continue;
-    p.t_ns.push_back(clock.toMono(t));
-    p.gyro_rad_s.emplace_back(parseDouble(c[1], f, n), parseDouble(c[2], f, n), parseDouble(c[3], f, n));
-    p.accel_m_s2.emplace_back(parseDouble(c[4], f, n), parseDouble(c[5], f, n), parseDouble(c[6], f, n));
+  for (const imu::ImuSampled& s : seq.imu) {
+    if (s.t_ns < from_seq_ns || s.t_ns > to_seq_ns) continue;
+    p.t_ns.push_back(clock.toMono(s.t_ns));
+    p.gyro_rad_s.push_back(s.gyro);
+    p.accel_m_s2.push_back(s.accel);
   }
   return p;
 }
@@ -149,18 +100,9 @@ std::vector<NmeaEpoch> loadNmeaEpochs(const fs::path& file, TimeNs seq0_ns) {
 
 NmeaPtyPlayer::NmeaPtyPlayer(std::vector<NmeaEpoch> epochs, HilClock clock, TimeNs latency_ns, int baud)
     : epochs_(std::move(epochs)), clock_(clock), latency_ns_(latency_ns), baud_(baud) {
-  int slave = -1;
-  char name[256] = {};
-  if (openpty(&master_, &slave, name, nullptr, nullptr) != 0) throw Error(std::string("openpty: ") + std::strerror(errno));
-  termios t{};
-  if (tcgetattr(slave, &t) == 0) {
-    cfmakeraw(&t);
-    tcsetattr(slave, TCSANOW, &t);
-  }
-  ::close(slave);  // the reader opens it by name, as a device
-  slave_path_ = name;
-  const int fl = fcntl(master_, F_GETFL);
-  fcntl(master_, F_SETFL, fl | O_NONBLOCK);
+  detail::RawPty pty = detail::openRawPty();
+  master_ = pty.master_fd;
+  slave_path_ = std::move(pty.slave_path);
 }
 
 NmeaPtyPlayer::~NmeaPtyPlayer() {
@@ -200,7 +142,7 @@ void NmeaPtyPlayer::run(TimeNs from, TimeNs to) {
         } else if (w < 0 && errno != EAGAIN && errno != EINTR && errno != EIO) {
           break;  // pty gone
         } else {
-          sleepUntilMono(drivers::io::monotonicNowNs() + 1'000'000, &stop_);
+          sleepUntilMono(drivers::io::monotonicNowNs() + kPtyFullRetryNs, &stop_);
         }
       }
       t += static_cast<TimeNs>(ns_per_byte * static_cast<double>(b - a));
@@ -212,23 +154,12 @@ void NmeaPtyPlayer::run(TimeNs from, TimeNs to) {
   done_ = true;
 }
 
-PngFrameSource::PngFrameSource(const fs::path& dir, const std::string& cam, const HilClock& clock, TimeNs from_seq_ns,
+PngFrameSource::PngFrameSource(const slam::AslDataset& seq, Camera cam, const HilClock& clock, TimeNs from_seq_ns,
                                TimeNs to_seq_ns, TimeNs readout_ns)
     : clock_(clock), readout_ns_(readout_ns) {
-  const fs::path f = dir / "mav0" / cam / "data.csv";
-  std::ifstream in(f);
-  if (!in) throw InvalidInput(f.string() + ": cannot read");
-  std::string line;
-  std::size_t n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty() || line[0] == '#') continue;
-    const auto c = splitCsv(line);
-    if (c.size() < 2) throw InvalidInput(f.string() + ":" + std::to_string(n) + ": 2 columns expected");
-    const TimeNs t = parseStamp(c[0], f, n);
-    if (t < from_seq_ns || t > to_seq_ns) continue;
-    frames_.push_back({t, dir / "mav0" / cam / "data" / c[1]});
+  for (const slam::StereoFrameRecord& f : seq.frames) {
+    if (f.t_ns < from_seq_ns || f.t_ns > to_seq_ns) continue;
+    frames_.push_back({f.t_ns, cam == Camera::kLeft ? f.left : f.right});
   }
 }
 

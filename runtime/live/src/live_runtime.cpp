@@ -1,8 +1,6 @@
 #include "furrow/live/live_runtime.hpp"
 
 #include <fcntl.h>
-#include <pty.h>
-#include <termios.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -28,6 +26,7 @@
 #include "furrow/live/hil.hpp"
 #include "furrow/live/nmea_publisher.hpp"
 #include "furrow/slam/run_log.hpp"
+#include "tty.hpp"
 
 namespace furrow::live {
 namespace fs = std::filesystem;
@@ -65,32 +64,26 @@ class LineFile {
 };
 
 /// Where the NMEA stream goes besides published.nmea: a new pty (we hold the master side), a
-/// device or a file. Writes never block; bytes the consumer does not take are counted.
+/// serial device (raw, at `baud` [bit/s]) or a file. Writes never block; bytes the consumer
+/// does not take are counted. Throws furrow::Error naming the device when it cannot be set up.
 class NmeaSink {
  public:
-  explicit NmeaSink(const std::string& spec) {
+  NmeaSink(const std::string& spec, int baud) {
     if (spec.empty()) return;
     if (spec == "pty") {
-      int slave = -1;
-      char name[256] = {};
-      if (openpty(&fd_, &slave, name, nullptr, nullptr) != 0) throw Error(std::string("openpty: ") + std::strerror(errno));
-      termios t{};
-      if (tcgetattr(slave, &t) == 0) {
-        cfmakeraw(&t);
-        tcsetattr(slave, TCSANOW, &t);
-      }
-      ::close(slave);
-      pty_path_ = name;
-      fcntl(fd_, F_SETFL, fcntl(fd_, F_GETFL) | O_NONBLOCK);
+      detail::RawPty pty = detail::openRawPty();
+      fd_ = pty.master_fd;
+      pty_path_ = std::move(pty.slave_path);
       return;
     }
     fd_ = ::open(spec.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_NOCTTY | O_NONBLOCK | O_CLOEXEC, 0644);
     if (fd_ < 0) throw Error("publish.nmea " + spec + ": " + std::strerror(errno));
     if (isatty(fd_)) {
-      termios t{};
-      if (tcgetattr(fd_, &t) == 0) {
-        cfmakeraw(&t);
-        tcsetattr(fd_, TCSANOW, &t);
+      try {
+        detail::setRawTty(fd_, "publish.nmea " + spec, baud);
+      } catch (...) {
+        ::close(fd_);
+        throw;
       }
     }
   }
@@ -122,6 +115,17 @@ class NmeaSink {
   std::string pty_path_, tail_;
   std::uint64_t dropped_bytes_ = 0;
 };
+
+/// The MPU-9250 full scales of the config's values (validated there: 250/500/1000/2000 deg/s,
+/// 2/4/8/16 g).
+drivers::imu::GyroRange gyroRange(int dps) {
+  using G = drivers::imu::GyroRange;
+  return dps == 250 ? G::k250dps : dps == 500 ? G::k500dps : dps == 1000 ? G::k1000dps : G::k2000dps;
+}
+drivers::imu::AccelRange accelRange(int g) {
+  using A = drivers::imu::AccelRange;
+  return g == 2 ? A::k2g : g == 4 ? A::k4g : g == 8 ? A::k8g : A::k16g;
+}
 
 const char* trackingName(slam::TrackingState s) {
   switch (s) {
@@ -237,7 +241,7 @@ RunReport runLive(const RunOptions& o) {
   LineFile traj(o.out / "trajectory.tum"), nmea_log(o.out / "published.nmea"), health_log(o.out / "health.jsonl");
   traj.write("# t[s] x y z qx qy qz qw  (body = IMU pose T_W_B, as published)\n");
   slam::RunLog log(o.out / "run.jsonl");
-  NmeaSink nmea_sink(rc.publish.nmea);
+  NmeaSink nmea_sink(rc.publish.nmea, rc.publish.nmea_baud);
   if (!nmea_sink.ptyPath().empty()) {
     report.nmea_pty = nmea_sink.ptyPath();
     LineFile f(o.out / "nmea_pty");
@@ -263,15 +267,18 @@ RunReport runLive(const RunOptions& o) {
   PngFrameSource *left_png = nullptr, *right_png = nullptr;
   drivers::imu::Mpu9250Config imu_cfg;
   imu_cfg.rate_hz = rc.imu.rate_hz;
-  imu_cfg.gyro_range = static_cast<drivers::imu::GyroRange>(rc.imu.gyro_dps == 250 ? 0 : rc.imu.gyro_dps == 500 ? 1 : rc.imu.gyro_dps == 1000 ? 2 : 3);
-  imu_cfg.accel_range = static_cast<drivers::imu::AccelRange>(rc.imu.accel_g == 2 ? 0 : rc.imu.accel_g == 4 ? 1 : rc.imu.accel_g == 8 ? 2 : 3);
+  imu_cfg.gyro_range = gyroRange(rc.imu.gyro_dps);
+  imu_cfg.accel_range = accelRange(rc.imu.accel_g);
   const TimeNs gnss_latency_ns = static_cast<TimeNs>(rc.gnss.latency_ms * 1e6);
   TimeNs end_mono = o.duration_s > 0 ? t_start + static_cast<TimeNs>(o.duration_s * 1e9) : std::numeric_limits<TimeNs>::max();
   std::optional<HilClock> hil_clock;
   if (o.hil_dir) {
     const fs::path& d = *o.hil_dir;
+    slam::AslOptions ao;
+    ao.load_ground_truth = false;
+    const slam::AslDataset seq = slam::loadAslDataset(d, ao);
     HilClock clock;
-    clock.seq0_ns = sequenceStartNs(d);
+    clock.seq0_ns = sequenceStartNs(seq);
     clock.mono0_ns = t_start + static_cast<TimeNs>(rc.hil.start_delay_s * 1e9);
     hil_clock = clock;
     const TimeNs to_seq = o.duration_s > 0 ? clock.toSeq(end_mono) : std::numeric_limits<TimeNs>::max();
@@ -280,12 +287,12 @@ RunReport runLive(const RunOptions& o) {
     gnss_device = nmea_player->slavePath();
     emulator = std::make_unique<drivers::imu::Mpu9250Emulator>(drivers::imu::Mpu9250Emulator::ClockMode::kMonotonic);
     emulator->record_sample_times = false;
-    emulator->setPlayback(loadImuPlayback(d, clock, clock.seq0_ns, to_seq));
+    emulator->setPlayback(loadImuPlayback(seq, clock, clock.seq0_ns, to_seq));
     if (o.hil_imu_tweak) o.hil_imu_tweak(*emulator);
     // the chip's rate is the sequence's (the playback's stamps define the instants)
     if (rig.imu_rate_hz > 0) imu_cfg.rate_hz = std::clamp(rig.imu_rate_hz, 4.0, 1000.0);
-    auto l = std::make_unique<PngFrameSource>(d, "cam0", clock, clock.seq0_ns, to_seq);
-    auto r = std::make_unique<PngFrameSource>(d, "cam1", clock, clock.seq0_ns, to_seq);
+    auto l = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kLeft, clock, clock.seq0_ns, to_seq);
+    auto r = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kRight, clock, clock.seq0_ns, to_seq);
     left_png = l.get(), right_png = r.get();
     left_src = std::move(l), right_src = std::move(r);
     nmea_player->start(clock.seq0_ns, to_seq);

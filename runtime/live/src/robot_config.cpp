@@ -51,6 +51,7 @@ RobotConfig loadRobotConfig(const fs::path& file) {
   c.queue.gnss = k.integer("queue.gnss", c.queue.gnss, 2, 100'000);
   c.queue.stereo = k.integer("queue.stereo", c.queue.stereo, 1, 1000);
   c.publish.nmea = k.text("publish.nmea", c.publish.nmea);
+  c.publish.nmea_baud = k.oneOf("publish.nmea_baud", c.publish.nmea_baud, kBauds);
   c.publish.nmea_talker = k.text("publish.nmea_talker", c.publish.nmea_talker);
   if (c.publish.nmea_talker.size() != 2 || !std::isupper(static_cast<unsigned char>(c.publish.nmea_talker[0])) ||
       !std::isupper(static_cast<unsigned char>(c.publish.nmea_talker[1])))

@@ -5,11 +5,13 @@
 /// - `NmeaPtyPlayer`: the sequence's gnss.nmea written, epoch by epoch at the epoch's time plus
 ///   a receiver latency and paced at the configured baud, into the master side of a
 ///   pseudo-terminal; the GNSS reader opens the slave side with the real `io::SerialPort`;
-/// - `loadImuPlayback`: mav0/imu0/data.csv as the samples of the MPU-9250 emulator
-///   (`drivers::imu::Mpu9250Emulator`, monotonic clock), read by the real `imu::Mpu9250` driver
-///   through its data-ready edges and FIFO;
-/// - `PngFrameSource`: mav0/camN/data.csv + PNGs served as a `camera::FrameSource`, each frame
-///   at its time stamp.
+/// - `loadImuPlayback`: the sequence's IMU samples (mav0/imu0) as the samples of the MPU-9250
+///   emulator (`drivers::imu::Mpu9250Emulator`, monotonic clock), read by the real
+///   `imu::Mpu9250` driver through its data-ready edges and FIFO;
+/// - `PngFrameSource`: the PNGs of one camera of the sequence's stereo pairs served as a
+///   `camera::FrameSource`, each frame at its time stamp.
+/// The sequence itself is read by `slam::loadAslDataset` (the reader `furrow-slam` uses); this
+/// file only maps its times onto the monotonic clock.
 /// Time mapping: a sequence time t_seq [ns] (furrow-sim stamps are UTC) plays at
 /// CLOCK_MONOTONIC t_mono = t_seq − seq0 + mono0 (`HilClock`).
 #include <atomic>
@@ -23,6 +25,7 @@
 #include "furrow/common/types.hpp"
 #include "furrow/drivers/camera/frames.hpp"
 #include "furrow/drivers/imu/mpu9250_emulator.hpp"
+#include "furrow/slam/asl_dataset.hpp"
 
 namespace furrow::live {
 
@@ -30,47 +33,55 @@ namespace furrow::live {
 struct HilClock {
   TimeNs seq0_ns = 0;   ///< sequence time that plays at mono0_ns [ns]
   TimeNs mono0_ns = 0;  ///< [ns] CLOCK_MONOTONIC
-  TimeNs toMono(TimeNs t_seq) const { return t_seq - seq0_ns + mono0_ns; }
-  TimeNs toSeq(TimeNs t_mono) const { return t_mono - mono0_ns + seq0_ns; }
+  /// CLOCK_MONOTONIC time [ns] at which the sequence time `t_seq_ns` [ns] plays.
+  TimeNs toMono(TimeNs t_seq_ns) const { return t_seq_ns - seq0_ns + mono0_ns; }
+  /// Sequence time [ns] that plays at CLOCK_MONOTONIC `t_mono_ns` [ns].
+  TimeNs toSeq(TimeNs t_mono_ns) const { return t_mono_ns - mono0_ns + seq0_ns; }
 };
 
-/// Sleeps until CLOCK_MONOTONIC `t_ns` or until `stop` is set (checked every 20 ms).
+/// Sleeps until CLOCK_MONOTONIC `t_ns` [ns] or until `stop` is set (checked every 20 ms).
 /// Returns false when stopped.
 bool sleepUntilMono(TimeNs t_ns, const std::atomic<bool>* stop);
 
-/// The first IMU stamp of a sequence (mav0/imu0/data.csv) [ns]; throws furrow::InvalidInput.
-TimeNs sequenceStartNs(const std::filesystem::path& dir);
+/// The first IMU stamp of a sequence [ns] (sequence time); throws furrow::InvalidInput when
+/// it has no IMU sample.
+TimeNs sequenceStartNs(const slam::AslDataset& seq);
 
-/// mav0/imu0/data.csv as an emulator playback on the monotonic clock `clock` (samples before
-/// `from_seq_ns` and after `to_seq_ns` left out). Throws furrow::InvalidInput for a malformed file.
-drivers::imu::EmulatorPlayback loadImuPlayback(const std::filesystem::path& dir, const HilClock& clock,
+/// The sequence's IMU samples with sequence times in [from_seq_ns, to_seq_ns] [ns] as an
+/// emulator playback, stamped on the monotonic clock by `clock`.
+drivers::imu::EmulatorPlayback loadImuPlayback(const slam::AslDataset& seq, const HilClock& clock,
                                                TimeNs from_seq_ns, TimeNs to_seq_ns);
 
 /// One epoch of an NMEA log: its sentences (with CR LF) and the sequence time of the epoch.
 struct NmeaEpoch {
-  TimeNs t_seq_ns = 0;
-  std::string bytes;
+  TimeNs t_seq_ns = 0;  ///< [ns] sequence time (UTC for furrow-sim)
+  std::string bytes;    ///< the epoch's sentences, each ending with CR LF
 };
 /// Groups gnss.nmea into epochs by the sentences' time field; the date is the sequence's
-/// (day of `seq0_ns`, advanced past midnight). Throws furrow::InvalidInput when unreadable.
+/// (day of `seq0_ns` [ns], advanced past midnight). Throws furrow::InvalidInput when unreadable.
 std::vector<NmeaEpoch> loadNmeaEpochs(const std::filesystem::path& file, TimeNs seq0_ns);
 
 /// Plays NMEA epochs into the master side of a new pseudo-terminal on its own thread.
 class NmeaPtyPlayer {
  public:
   /// Opens the pty (throws furrow::Error). `latency_ns`: delay between an epoch's time and its
-  /// first byte [ns]; `baud`: bytes are paced at 10 bits per byte.
+  /// first byte [ns]; `baud` [bit/s]: bytes are paced at 10 bits per byte (0: not paced).
   NmeaPtyPlayer(std::vector<NmeaEpoch> epochs, HilClock clock, TimeNs latency_ns, int baud);
   ~NmeaPtyPlayer();
   NmeaPtyPlayer(const NmeaPtyPlayer&) = delete;
   NmeaPtyPlayer& operator=(const NmeaPtyPlayer&) = delete;
 
+  /// The pty's slave device, which the GNSS reader opens.
   const std::string& slavePath() const { return slave_path_; }
-  /// Starts playing epochs with times in [from_seq_ns, to_seq_ns].
+  /// Starts playing epochs with sequence times in [from_seq_ns, to_seq_ns] [ns].
   void start(TimeNs from_seq_ns, TimeNs to_seq_ns);
+  /// Stops the playing thread and waits for it (the epoch being written is cut short).
   void stop();
+  /// The last epoch to play was written.
   bool done() const { return done_.load(); }
+  /// Epochs written so far.
   std::uint64_t epochsWritten() const { return epochs_written_.load(); }
+  /// Bytes written so far.
   std::uint64_t bytesWritten() const { return bytes_written_.load(); }
 
  private:
@@ -86,17 +97,24 @@ class NmeaPtyPlayer {
   std::atomic<std::uint64_t> epochs_written_{0}, bytes_written_{0};
 };
 
-/// PNG frames of one camera of a sequence, served at their time stamps.
+/// PNG frames of one camera of a sequence's stereo pairs, served at their time stamps.
 class PngFrameSource final : public drivers::camera::FrameSource {
  public:
-  /// `cam` is "cam0" or "cam1"; frames with times in [from, to] (sequence time) are served.
-  /// `readout_ns`: delay between a frame's stamp and its delivery [ns]. Throws InvalidInput.
-  PngFrameSource(const std::filesystem::path& dir, const std::string& cam, const HilClock& clock, TimeNs from_seq_ns,
-                 TimeNs to_seq_ns, TimeNs readout_ns = 5'000'000);
-  /// The next frame once its time has come; nullopt after `timeout_ms` without one, or at the end.
+  enum class Camera : std::uint8_t { kLeft, kRight };  ///< cam0, cam1
+  /// Default delay between a frame's stamp and its delivery [ns].
+  static constexpr TimeNs kDefaultReadoutNs = 5'000'000;
+  /// Serves `cam`'s image of the pairs of `seq` with sequence times in [from_seq_ns,
+  /// to_seq_ns] [ns]; `readout_ns`: delay between a frame's stamp and its delivery [ns].
+  PngFrameSource(const slam::AslDataset& seq, Camera cam, const HilClock& clock, TimeNs from_seq_ns,
+                 TimeNs to_seq_ns, TimeNs readout_ns = kDefaultReadoutNs);
+  /// The next frame once its time has come (stamped on the monotonic clock); nullopt after
+  /// `timeout_ms` [ms] without one, for an unreadable PNG, or at the end.
   std::optional<drivers::camera::RawFrame> next(int timeout_ms) override;
+  /// Every frame was served.
   bool done() const { return next_ >= frames_.size(); }
+  /// Frames to serve.
   std::size_t size() const { return frames_.size(); }
+  /// PNGs that could not be read (served as nullopt).
   std::uint64_t unreadable() const { return unreadable_; }
 
  private:

@@ -26,6 +26,7 @@
 /// | `camera.fps` | 15 | [Hz] |
 /// | `queue.imu`, `queue.gnss`, `queue.stereo` | 2000, 64, 4 | reader → SLAM queue capacities [items] (drop-oldest) |
 /// | `publish.nmea` | "" | "" none, "pty" a new pseudo-terminal (its slave path in OUT/nmea_pty), or a device / file path |
+/// | `publish.nmea_baud` | 115200 | line speed when `publish.nmea` is a serial device [bit/s] (4800 ... 921600) |
 /// | `publish.nmea_talker` | GP | talker id of the sentences |
 /// | `publish.geoid_sep_m` | 0 | geoid separation written in GGA [m] |
 /// | `publish.udp_address` | 127.0.0.1 | JSON lines destination (numeric IPv4) |
@@ -39,47 +40,49 @@
 
 namespace furrow::live {
 
+/// A robot configuration (the key table above; defaults as listed there).
 struct RobotConfig {
   std::filesystem::path source;  ///< the file this was read from
-  std::string name;
-  std::string mode = "tight";
+  std::string name;              ///< robot name (logs)
+  std::string mode = "tight";    ///< vi | loose | tight
   std::optional<std::filesystem::path> rig;  ///< absolute or relative to the working directory
 
   struct Gnss {
-    std::string device = "/dev/gnss0";
-    int baud = 115200;
-    double rate_hz = 5.0;
-    double latency_ms = 50.0;
-  } gnss;
+    std::string device = "/dev/gnss0";  ///< serial device of the receiver
+    int baud = 115200;                  ///< [bit/s]
+    double rate_hz = 5.0;               ///< nominal epoch rate [Hz]
+    double latency_ms = 50.0;           ///< least delay measurement → first byte of an epoch [ms]
+  } gnss;  ///< the GNSS receiver
   struct Imu {
-    std::string i2c = "/dev/i2c-1";
-    int address = 0x68;
-    std::string gpio = "gpiochip0:17";
-    double rate_hz = 200.0;
-    int gyro_dps = 500;
-    int accel_g = 4;
-  } imu;
+    std::string i2c = "/dev/i2c-1";     ///< I2C adapter
+    int address = 0x68;                 ///< 7-bit I2C address (0x68 or 0x69)
+    std::string gpio = "gpiochip0:17";  ///< data-ready line "chip:offset"
+    double rate_hz = 200.0;             ///< output data rate [Hz]
+    int gyro_dps = 500;                 ///< gyro full scale [deg/s]
+    int accel_g = 4;                    ///< accelerometer full scale [g]
+  } imu;  ///< the MPU-9250
   struct Camera {
-    std::string left = "/dev/video0", right;
-    bool sbs = false;
-    int width = 1280, height = 720;
-    double fps = 15.0;
-  } camera;
+    std::string left = "/dev/video0", right;  ///< V4L2 devices (right empty with `sbs`)
+    bool sbs = false;                         ///< one side-by-side device
+    int width = 1280, height = 720;           ///< per eye [px]
+    double fps = 15.0;                        ///< [Hz]
+  } camera;  ///< the stereo camera
   struct Queues {
-    int imu = 2000, gnss = 64, stereo = 4;
-  } queue;
+    int imu = 2000, gnss = 64, stereo = 4;  ///< capacities [items]
+  } queue;  ///< reader → SLAM queues (drop-oldest)
   struct Publish {
-    std::string nmea;
-    std::string nmea_talker = "GP";
-    double geoid_sep_m = 0.0;
-    std::string udp_address = "127.0.0.1";
-    int udp_port = 0;
-    double health_period_s = 1.0;
-  } publish;
+    std::string nmea;                        ///< "" none, "pty", or a device / file path
+    int nmea_baud = 115200;  ///< [bit/s], when `nmea` is a serial device
+    std::string nmea_talker = "GP";          ///< talker id of the sentences
+    double geoid_sep_m = 0.0;                ///< geoid separation written in GGA [m]
+    std::string udp_address = "127.0.0.1";   ///< JSON lines destination (numeric IPv4)
+    int udp_port = 0;                        ///< destination port (0: no UDP)
+    double health_period_s = 1.0;            ///< health line period [s]
+  } publish;  ///< outputs
   struct Hil {
-    double gnss_latency_ms = 50.0;
-    double start_delay_s = 0.5;
-  } hil;
+    double gnss_latency_ms = 50.0;  ///< delay the pty player adds to an epoch [ms]
+    double start_delay_s = 0.5;     ///< monotonic time from start to the first sample [s]
+  } hil;  ///< hardware-in-the-loop playback
 };
 
 /// Reads and validates a robot configuration; throws furrow::InvalidInput.
