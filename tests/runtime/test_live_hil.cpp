@@ -335,3 +335,64 @@ TEST_CASE("furrow-run HIL: a dead IMU stops the pose output and the health line 
   CHECK(readFile(out / "run.jsonl").find("\"event\":\"imu_error\"") != std::string::npos);
   fs::remove_all(out);
 }
+
+namespace {
+/// Every item a reader delivered was fed to the SLAM or counted as dropped: nothing was left
+/// in a queue or waiting for IMU data when the run ended, and nothing was pushed after a queue
+/// closed (the readers are joined before the queues close and drain).
+void checkEverythingFedOrCounted(const live::RunReport& r) {
+  for (const live::QueueStats* q : {&r.imu_queue, &r.gnss_queue, &r.stereo_queue}) {
+    CHECK(q->rejected_closed == 0);
+    CHECK(q->size == 0);
+  }
+  CHECK(r.imu_queue.popped + r.imu_queue.dropped == r.imu_queue.pushed);
+  CHECK(r.gnss_queue.popped + r.gnss_queue.dropped == r.gnss_queue.pushed);
+  // the driver's every sample and the receiver's every epoch (its last, flushed when the reader
+  // stops, too) reached the queue
+  CHECK(r.imu_queue.pushed == r.imu_driver.samples);
+  CHECK(r.gnss_queue.pushed == r.gnss_epochs);
+  CHECK(r.imu_samples + r.imu_queue.dropped == r.imu_driver.samples);
+  CHECK(static_cast<std::uint64_t>(r.slam.gnss_fixes) == r.gnss_fixes);
+  // stereo: fed, dropped from the queue or as stale, or dropped because no IMU data covered it
+  CHECK(r.stereo_frames + r.frames_without_imu + r.stereo_queue.dropped == r.stereo_queue.pushed);
+}
+}  // namespace
+
+TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the SLAM or counted", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_drain_" + std::to_string(::getpid()));
+  SECTION("a run ended by its duration, mid-sequence: every IMU sample and GNSS epoch reaches the SLAM") {
+    fs::remove_all(out);
+    live::RunOptions o;
+    o.robot = hilConfig(0);
+    o.robot.publish.nmea = "";
+    o.hil_dir = seq;
+    o.out = out;
+    o.duration_s = 3.0;
+    const live::RunReport r = live::runLive(o);
+    std::cout << "drain (duration): " << live::reportJson(r) << "\n";
+    CHECK(r.clean_shutdown);
+    CHECK(r.imu_driver.samples > 200);
+    CHECK(r.gnss_epochs >= 8);
+    CHECK(r.stereo_frames >= 20);
+    checkEverythingFedOrCounted(r);
+  }
+  SECTION("a dead IMU: the pairs waiting for IMU data at the end are counted, not lost") {
+    fs::remove_all(out);
+    live::RunOptions o;
+    o.robot = hilConfig(0);
+    o.robot.publish.nmea = "";
+    o.hil_dir = seq;
+    o.out = out;
+    o.duration_s = 2.5;
+    o.hil_imu_tweak = [](drivers::imu::Mpu9250Emulator& chip) { chip.who_am_i = 0x00; };
+    const live::RunReport r = live::runLive(o);
+    std::cout << "drain (dead IMU): " << live::reportJson(r) << "\n";
+    CHECK(r.clean_shutdown);
+    CHECK(r.stereo_frames == 0);
+    // ~2 s of 15 Hz pairs, the last 0.5 s of them still waiting for IMU data when the run ended
+    CHECK(r.stereo_queue.pushed >= 20);
+    checkEverythingFedOrCounted(r);
+  }
+  fs::remove_all(out);
+}

@@ -328,24 +328,21 @@ RunReport runLive(const RunOptions& o) {
   std::thread gnss_thread, imu_thread, cam_thread;
   // Whatever ends this function (normal end or an exception), the readers are told to stop and
   // are joined before the queues and devices they use go away.
+  // The queues stay open until then (a push never blocks), so that what a reader delivers
+  // before it stops (the GNSS receiver's last epoch, the IMU's last FIFO read) is still queued
+  // and drained into the SLAM at shutdown.
   struct Joiner {
     std::atomic<bool>& quit;
     NmeaPtyPlayer* player;
-    std::function<void()> close_queues;
     std::thread *a, *b, *c;
     void operator()() {
       quit = true;
       if (player) player->stop();
-      close_queues();
       for (std::thread* t : {a, b, c})
         if (t->joinable()) t->join();
     }
     ~Joiner() { (*this)(); }
-  } joiner{quit, nmea_player.get(), [&] {
-             imu_q.close();
-             gnss_q.close();
-             stereo_q.close();
-           }, &gnss_thread, &imu_thread, &cam_thread};
+  } joiner{quit, nmea_player.get(), &gnss_thread, &imu_thread, &cam_thread};
   gnss_thread = std::thread([&] {
     drivers::io::SerialConfig sc;
     sc.device = gnss_device;
@@ -530,6 +527,45 @@ RunReport runLive(const RunOptions& o) {
                          fix.satellites};
   };
 
+  auto feedImu = [&](const drivers::imu::ImuSample& s) {
+    if (s.t_ns <= last_imu_ns) return;
+    slam.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
+    last_imu_ns = s.t_ns;
+    ++report.imu_samples;
+    imu_rate.add(monotonicNowNs());
+  };
+  // A stereo pair from the queue waits in `pending` until the IMU data covers its time.
+  auto takeStereo = [&](StereoItem&& st) {
+    cam_rate.add(monotonicNowNs());
+    pending.push_back(std::move(st));
+    if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
+      // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
+      // behind the camera
+      const bool covered = last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= pending.front().images.t_ns;
+      if (covered) ++frames_dropped_stale;
+      else ++report.frames_without_imu;
+      pending.pop_front();
+    }
+  };
+  // Feeds the pending pairs the IMU covers, in order; drops (counted) the ones that waited too
+  // long, or, when `final` (no IMU sample can come any more), every one not covered.
+  auto feedPending = [&](bool final) {
+    while (!pending.empty()) {
+      StereoItem& f = pending.front();
+      if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
+        exposure_ns = f.images.t_ns;
+        slam.addStereo(f.images);
+        ++report.stereo_frames;
+        pending.pop_front();
+      } else if (final || monotonicNowNs() - f.delivered_ns > kImuWaitNs) {
+        ++report.frames_without_imu;
+        pending.pop_front();
+      } else {
+        break;
+      }
+    }
+  };
+
   auto healthLine = [&](TimeNs now) {
     const double period_s = static_cast<double>(now - last_health) * 1e-9;
     last_health = now;
@@ -580,42 +616,12 @@ RunReport runLive(const RunOptions& o) {
       break;
     if (auto s = imu_q.pop(std::chrono::milliseconds(5))) {
       do {
-        imu::ImuSampled x{s->t_ns, s->gyro_rad_s, s->accel_m_s2};
-        if (s->t_ns > last_imu_ns) {
-          slam.addImu(x);
-          last_imu_ns = s->t_ns;
-          ++report.imu_samples;
-          imu_rate.add(monotonicNowNs());
-        }
+        feedImu(*s);
       } while ((s = imu_q.tryPop()));
     }
     while (auto g = gnss_q.tryPop()) feedGnss(*g);
-    while (auto st = stereo_q.tryPop()) {
-      cam_rate.add(monotonicNowNs());
-      pending.push_back(std::move(*st));
-      if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
-        // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
-        // behind the camera
-        const bool covered = last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= pending.front().images.t_ns;
-        if (covered) ++frames_dropped_stale;
-        else ++report.frames_without_imu;
-        pending.pop_front();
-      }
-    }
-    while (!pending.empty()) {
-      StereoItem& f = pending.front();
-      if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
-        exposure_ns = f.images.t_ns;
-        slam.addStereo(f.images);
-        ++report.stereo_frames;
-        pending.pop_front();
-      } else if (monotonicNowNs() - f.delivered_ns > kImuWaitNs) {
-        ++report.frames_without_imu;
-        pending.pop_front();
-      } else {
-        break;
-      }
-    }
+    while (auto st = stereo_q.tryPop()) takeStereo(std::move(*st));
+    feedPending(/*final=*/false);
     const TimeNs now = monotonicNowNs();
     if (now >= next_health) {
       healthLine(now);
@@ -625,7 +631,20 @@ RunReport runLive(const RunOptions& o) {
   }
 
   // ---- shutdown -------------------------------------------------------------------------------
+  // Readers first: stopped and joined, so that nothing is pushed any more; then everything still
+  // queued goes through the same feed code as in the loop (IMU first, so that it covers the
+  // pending stereo pairs it can), then the SLAM finishes and the outputs are flushed.
   joiner();
+  imu_q.close();
+  gnss_q.close();
+  stereo_q.close();
+  while (auto s = imu_q.tryPop()) feedImu(*s);
+  while (auto g = gnss_q.tryPop()) feedGnss(*g);
+  feedPending(/*final=*/true);
+  while (auto st = stereo_q.tryPop()) {  // one at a time: none is dropped for the queue's capacity
+    takeStereo(std::move(*st));
+    feedPending(/*final=*/true);
+  }
   slam.finish();
   healthLine(monotonicNowNs());
   report.imu_queue = imu_q.stats();

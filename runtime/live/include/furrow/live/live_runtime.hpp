@@ -33,8 +33,9 @@
 
 namespace furrow::live {
 
+/// What `runLive` runs.
 struct RunOptions {
-  RobotConfig robot;
+  RobotConfig robot;                ///< devices, mode, queues, outputs
   std::optional<std::filesystem::path> hil_dir;  ///< play this sequence instead of opening devices
   double duration_s = 0.0;          ///< stop after this much time [s] (0: until the end / a signal)
   std::filesystem::path out;        ///< output folder
@@ -46,6 +47,7 @@ struct RunOptions {
   std::function<void(drivers::imu::Mpu9250Emulator&)> hil_imu_tweak;
 };
 
+/// What a run did (also the "summary" line of health.jsonl, `reportJson`).
 struct RunReport {
   std::uint64_t imu_samples = 0, gnss_fixes = 0, stereo_frames = 0;  ///< fed to the SLAM
   std::uint64_t frames_without_imu = 0;   ///< stereo pairs dropped: IMU never covered them
@@ -53,21 +55,27 @@ struct RunReport {
   std::uint64_t geo_poses = 0;            ///< poses published with a position (NMEA quality > 0)
   std::uint64_t nmea_sentences = 0;
   std::uint64_t nmea_dropped_bytes = 0;   ///< NMEA the pty/device consumer did not take (whole sentences)
-  std::uint64_t udp_sent = 0, udp_failed = 0;
+  std::uint64_t udp_sent = 0, udp_failed = 0;  ///< UDP datagrams sent / failed
+  std::uint64_t camera_errors = 0;        ///< camera read failures (retried with backoff, logged rate-limited)
+  /// Reader → SLAM queues at the end (after the shutdown drain: nothing left queued).
   QueueStats imu_queue, gnss_queue, stereo_queue;
   Percentiles latency_ms;                 ///< exposure → publication over the whole run [ms]
-  drivers::imu::Mpu9250Stats imu_driver;
-  std::uint64_t gnss_epochs = 0, gnss_checksum_failures = 0;
-  std::uint64_t hil_gnss_epochs_written = 0;
+  drivers::imu::Mpu9250Stats imu_driver;  ///< the MPU-9250 driver's counters
+  std::uint64_t gnss_epochs = 0, gnss_checksum_failures = 0;  ///< the GNSS receiver's epochs / bad checksums
+  std::uint64_t hil_gnss_epochs_written = 0;  ///< HIL: NMEA epochs the pty player wrote
+  /// The SLAM thread stopped because `RunOptions::stop` was set.
   bool stopped_by_signal = false;
   bool clean_shutdown = false;            ///< every thread joined, outputs flushed and closed
-  double wall_s = 0.0;
+  double wall_s = 0.0;                    ///< run time [s]
   std::string nmea_pty;                   ///< the pty slave path published to, if any
-  slam::System::Stats slam;
+  slam::System::Stats slam;               ///< the SLAM's counters after finish()
 };
 
-/// Runs until the duration, the end of the HIL sequence or `stop`. Throws furrow::InvalidInput
-/// for a bad configuration and furrow::Error when a device or output cannot be opened.
+/// Runs until the duration, the end of the HIL sequence or `stop`. Shutdown: the reader threads
+/// are stopped and joined, everything still queued is fed to the SLAM (a stereo pair only if
+/// the IMU data covers it, else counted in `frames_without_imu`), then the SLAM finishes and
+/// the outputs are flushed. Throws furrow::InvalidInput for a bad configuration and
+/// furrow::Error when a device or output cannot be opened.
 RunReport runLive(const RunOptions& options);
 
 /// One JSON line of a report (the "summary" line of health.jsonl).
