@@ -21,6 +21,7 @@
 #include <sstream>
 #include <thread>
 
+#include "furrow/common/error.hpp"
 #include "furrow/drivers/gnss/receiver.hpp"
 #include "furrow/drivers/gnss/stream_lexer.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
@@ -394,5 +395,47 @@ TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the S
     CHECK(r.stereo_queue.pushed >= 20);
     checkEverythingFedOrCounted(r);
   }
+  fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run HIL: a failing camera is retried with backoff, its error logged rate-limited", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_badcam_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  struct Broken final : drivers::camera::FrameSource {
+    std::atomic<int>* calls;
+    std::optional<drivers::camera::RawFrame> next(int) override {
+      ++*calls;
+      throw Error("VIDIOC_DQBUF: No such device");
+    }
+  };
+  std::atomic<int> calls{0};
+  live::RunOptions o;
+  o.robot = hilConfig(0);
+  o.robot.publish.nmea = "";
+  o.hil_dir = seq;
+  o.out = out;
+  o.duration_s = 3.0;
+  o.hil_camera_wrap = [&](std::unique_ptr<drivers::camera::FrameSource>) {
+    auto b = std::make_unique<Broken>();
+    b->calls = &calls;
+    return std::unique_ptr<drivers::camera::FrameSource>(std::move(b));
+  };
+  const live::RunReport r = live::runLive(o);
+  CHECK(r.clean_shutdown);
+  CHECK(r.stereo_frames == 0);
+  // retries 0.1, 0.2, 0.4, 0.8, 1.6 s apart: about 5 attempts in 3 s (not one per loop turn)
+  CHECK(calls.load() >= 3);
+  CHECK(calls.load() <= 8);
+  CHECK(r.camera_errors == static_cast<std::uint64_t>(calls.load()));
+  const std::string log = readFile(out / "run.jsonl");
+  std::size_t lines = 0;
+  for (std::size_t at = log.find("\"event\":\"camera_error\""); at != std::string::npos;
+       at = log.find("\"event\":\"camera_error\"", at + 1))
+    ++lines;
+  CHECK(lines >= 2);
+  CHECK(lines <= 4);  // the 1st, 2nd, 4th (8th) error of the streak
+  CHECK(log.find("\"suppressed\":") != std::string::npos);
+  CHECK(log.find("No such device") != std::string::npos);
   fs::remove_all(out);
 }

@@ -23,6 +23,7 @@
 #include "furrow/drivers/imu/mpu9250_emulator.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/gnss/enu.hpp"
+#include "furrow/live/error_backoff.hpp"
 #include "furrow/live/hil.hpp"
 #include "furrow/live/nmea_publisher.hpp"
 #include "furrow/slam/run_log.hpp"
@@ -33,6 +34,11 @@ namespace fs = std::filesystem;
 using drivers::io::monotonicNowNs;
 
 namespace {
+
+/// Left and right frames within this of each other make a stereo pair [ns].
+constexpr TimeNs kMaxPairDtNs = 2'000'000;
+/// How long the camera reader waits for a frame of one device before checking for shutdown [ms].
+constexpr int kFrameWaitMs = 200;
 
 struct StereoItem {
   slam::StereoImages images;
@@ -193,7 +199,7 @@ std::string reportJson(const RunReport& r) {
          std::to_string(r.gnss_fixes) + ",\"stereo_frames\":" + std::to_string(r.stereo_frames) +
          ",\"frames_without_imu\":" + std::to_string(r.frames_without_imu) + ",\"poses_published\":" +
          std::to_string(r.poses_published) + ",\"geo_poses\":" + std::to_string(r.geo_poses) + ",\"nmea_sentences\":" +
-         std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
+         std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"camera_errors\":" + std::to_string(r.camera_errors) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
          std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
          queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + "},\"latency_ms\":{\"n\":" +
          std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) + ",\"p99\":" +
@@ -258,6 +264,7 @@ RunReport runLive(const RunOptions& o) {
   BoundedQueue<drivers::gnss::Solution> gnss_q(static_cast<std::size_t>(rc.queue.gnss));
   BoundedQueue<StereoItem> stereo_q(static_cast<std::size_t>(rc.queue.stereo));
   std::atomic<bool> quit{false}, imu_done{false}, cam_done{false};
+  std::atomic<std::uint64_t> camera_errors{0};
   std::string gnss_device = rc.gnss.device;
   std::unique_ptr<NmeaPtyPlayer> nmea_player;
   std::unique_ptr<drivers::imu::Mpu9250Emulator> emulator;
@@ -295,6 +302,7 @@ RunReport runLive(const RunOptions& o) {
     auto r = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kRight, clock, clock.seq0_ns, to_seq);
     left_png = l.get(), right_png = r.get();
     left_src = std::move(l), right_src = std::move(r);
+    if (o.hil_camera_wrap) left_src = o.hil_camera_wrap(std::move(left_src));
     nmea_player->start(clock.seq0_ns, to_seq);
   } else {
     bus_owned = std::make_unique<drivers::imu::LinuxI2cBus>(rc.imu.i2c, static_cast<std::uint8_t>(rc.imu.address));
@@ -378,21 +386,33 @@ RunReport runLive(const RunOptions& o) {
     imu_done = true;
   });
   cam_thread = std::thread([&] {
-    drivers::camera::StereoPairer pairer(2'000'000);
+    drivers::camera::StereoPairer pairer(kMaxPairDtNs);
+    // A failing camera is retried with exponential backoff, and its error logged at the 1st,
+    // 2nd, 4th, ... failure of a streak with the count of lines suppressed since the last one.
+    ErrorBackoff backoff;
     while (!quit.load()) {
       try {
         if (rc.camera.sbs && !o.hil_dir) {
-          if (auto f = left_src->next(200)) {
+          if (auto f = left_src->next(kFrameWaitMs)) {
             const auto st = drivers::camera::splitSideBySide(drivers::camera::toGrey(*f));
             pairer.pushLeft(st.left);
             pairer.pushRight(st.right);
           }
         } else {
-          if (auto f = left_src->next(200)) pairer.pushLeft(drivers::camera::toGrey(*f));
-          if (auto f = right_src->next(200)) pairer.pushRight(drivers::camera::toGrey(*f));
+          if (auto f = left_src->next(kFrameWaitMs)) pairer.pushLeft(drivers::camera::toGrey(*f));
+          if (auto f = right_src->next(kFrameWaitMs)) pairer.pushRight(drivers::camera::toGrey(*f));
         }
+        if (const std::uint64_t streak = backoff.succeeded())
+          log.write(slam::JsonLine("camera_recovered").add("errors", static_cast<std::int64_t>(streak)));
       } catch (const std::exception& e) {
-        log.write(slam::JsonLine("camera_error").add("what", e.what()));
+        const ErrorBackoff::Decision d = backoff.failed(monotonicNowNs());
+        if (d.log)
+          log.write(slam::JsonLine("camera_error")
+                        .add("what", e.what())
+                        .add("streak", static_cast<std::int64_t>(d.streak))
+                        .add("suppressed", static_cast<std::int64_t>(d.suppressed))
+                        .add("retry_in_s", static_cast<double>(d.retry_at_ns - monotonicNowNs()) * 1e-9));
+        sleepUntilMono(d.retry_at_ns, &quit);
       }
       while (auto p = pairer.pop()) {
         StereoItem it;
@@ -404,6 +424,7 @@ RunReport runLive(const RunOptions& o) {
       }
       if (left_png && left_png->done() && right_png->done()) break;
     }
+    camera_errors = backoff.total();
     cam_done = true;
   });
 
@@ -659,6 +680,7 @@ RunReport runLive(const RunOptions& o) {
     report.gnss_checksum_failures = lexer_stats.nmea_checksum_failures;
     if (!imu_error.empty()) log.write(slam::JsonLine("imu_error").add("what", imu_error));
   }
+  report.camera_errors = camera_errors.load();
   if (nmea_player) report.hil_gnss_epochs_written = nmea_player->epochsWritten();
   report.nmea_dropped_bytes = nmea_sink.droppedBytes();
   report.udp_sent = udp ? udp->sent() : 0;

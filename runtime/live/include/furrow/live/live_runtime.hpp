@@ -19,9 +19,11 @@
 #include <atomic>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 
+#include "furrow/drivers/camera/frames.hpp"
 #include "furrow/drivers/imu/mpu9250.hpp"
 #include "furrow/drivers/imu/mpu9250_emulator.hpp"
 #include "furrow/slam/config.hpp"
@@ -45,6 +47,9 @@ struct RunOptions {
   std::function<void(slam::RigConfig&)> rig_tweak;
   /// HIL: changes the emulated MPU-9250 before the driver opens it (fault injection in tests).
   std::function<void(drivers::imu::Mpu9250Emulator&)> hil_imu_tweak;
+  /// HIL: replaces the left camera's frame source (gets the PNG source; fault injection in tests).
+  std::function<std::unique_ptr<drivers::camera::FrameSource>(std::unique_ptr<drivers::camera::FrameSource>)>
+      hil_camera_wrap;
 };
 
 /// What a run did (also the "summary" line of health.jsonl, `reportJson`).
