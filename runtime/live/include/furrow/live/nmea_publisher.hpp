@@ -49,10 +49,11 @@ struct GeoPose {
   double hdop = 99.9;            ///< horizontal dilution of precision reported [-]
 };
 
+/// What `formatPose` writes and how.
 struct NmeaOptions {
   std::string talker = "GP";   ///< two-character talker id (GP, GN, ...)
   double geoid_sep_m = 0.0;    ///< geoid separation N written in GGA [m]
-  bool gga = true, rmc = true, hdt = true;
+  bool gga = true, rmc = true, hdt = true;  ///< sentences written by formatPose
 };
 
 /// "$" + body + "*HH\r\n" with the checksum of body (body excludes '$' and '*').
@@ -60,12 +61,13 @@ std::string nmeaSentence(std::string_view body);
 /// XOR of the bytes of `body`.
 std::uint8_t nmeaChecksum(std::string_view body);
 
-/// The sentences of one pose at UTC time `utc_ns` [ns since 1970-01-01 UTC].
+/// GGA of one pose at UTC time `utc_ns` [ns since 1970-01-01 UTC].
 std::string formatGga(const GeoPose& p, std::int64_t utc_ns, const NmeaOptions& o = {});
+/// RMC of one pose at UTC time `utc_ns` [ns since 1970-01-01 UTC].
 std::string formatRmc(const GeoPose& p, std::int64_t utc_ns, const NmeaOptions& o = {});
 /// Empty when the pose has no heading or no position.
 std::string formatHdt(const GeoPose& p, const NmeaOptions& o = {});
-/// GGA + RMC + HDT as enabled in `o`.
+/// GGA + RMC + HDT as enabled in `o`, at UTC time `utc_ns` [ns since 1970-01-01 UTC].
 std::string formatPose(const GeoPose& p, std::int64_t utc_ns, const NmeaOptions& o = {});
 
 /// What the published quality and HDOP are derived from.
@@ -76,9 +78,10 @@ struct QualityInputs {
   std::optional<double> since_gnss_s;  ///< time since the last GNSS fix the SLAM accepted [s]
   int gnss_quality_code = 0;      ///< GGA code of that fix (1, 2, 4, 5)
   double gnss_sigma_h_m = 1.0;    ///< its horizontal 1σ [m] (sqrt of the mean of cov_ee, cov_nn)
-  int gnss_satellites = 0;
+  int gnss_satellites = 0;        ///< satellites of that fix
 };
 
+/// Thresholds of `deriveQuality`.
 struct QualityPolicy {
   double gnss_recent_s = 2.0;     ///< a fix older than this is no longer "recent" [s]
   double drift_m_per_s = 0.05;    ///< horizontal σ growth without GNSS [m/s]
@@ -91,9 +94,9 @@ struct QualityPolicy {
 /// - otherwise the GGA code of the GNSS fixes being fused.
 /// HDOP = (gnss_sigma_h_m + drift_m_per_s × since_gnss_s) / uere_m, clamped to [0.1, 99.9].
 struct DerivedQuality {
-  NmeaQuality quality = NmeaQuality::kInvalid;
-  int satellites = 0;
-  double hdop = 99.9;
+  NmeaQuality quality = NmeaQuality::kInvalid;  ///< GGA fix quality
+  int satellites = 0;                           ///< satellites written in GGA
+  double hdop = 99.9;                           ///< HDOP written in GGA [-]
 };
 DerivedQuality deriveQuality(const QualityInputs& in, const QualityPolicy& policy = {});
 
@@ -111,7 +114,9 @@ class UtcClock {
   void observe(std::int64_t t_host_ns, std::int64_t t_utc_ns, std::int64_t latency_ns);
   /// UTC [ns since 1970] of a monotonic time [ns].
   std::int64_t utcFromMono(std::int64_t t_mono_ns) const { return t_mono_ns + utc_minus_mono_ns_; }
+  /// Monotonic time [ns] of a UTC time [ns since 1970].
   std::int64_t monoFromUtc(std::int64_t t_utc_ns) const { return t_utc_ns - utc_minus_mono_ns_; }
+  /// The offset comes from GNSS epochs (not from the system clock).
   bool fromGnss() const { return from_gnss_; }
   std::int64_t offsetNs() const { return utc_minus_mono_ns_; }  ///< UTC − monotonic [ns]
 

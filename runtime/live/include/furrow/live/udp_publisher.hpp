@@ -17,6 +17,7 @@
 
 namespace furrow::live {
 
+/// Sends JSON lines as UDP datagrams.
 class UdpPublisher {
  public:
   /// `address` a numeric IPv4 address (e.g. 127.0.0.1), `port` 1..65535. Throws
@@ -29,7 +30,9 @@ class UdpPublisher {
   /// Sends one line (a '\n' is appended when missing). Never blocks and never throws: a
   /// datagram the kernel refuses (no listener: ECONNREFUSED, a full buffer) is counted.
   bool send(const std::string& line);
+  /// Datagrams sent.
   std::uint64_t sent() const { return sent_; }
+  /// Datagrams the kernel refused.
   std::uint64_t failed() const { return failed_; }
 
  private:
@@ -39,8 +42,8 @@ class UdpPublisher {
 
 /// Median and 99th percentile of a sample window (latencies).
 struct Percentiles {
-  std::size_t n = 0;
-  double median = 0.0, p99 = 0.0, max = 0.0;
+  std::size_t n = 0;                           ///< samples
+  double median = 0.0, p99 = 0.0, max = 0.0;   ///< in the samples' unit (ms for latencies)
 };
 /// Nearest-rank percentiles of `v` (copied and sorted). n = 0 for an empty input.
 Percentiles percentiles(std::vector<double> v);
@@ -48,14 +51,18 @@ Percentiles percentiles(std::vector<double> v);
 /// A fixed-size window of the latest values (latency from exposure to publication).
 class LatencyWindow {
  public:
+  /// Keeps the latest `capacity` values.
   explicit LatencyWindow(std::size_t capacity = 4096) : cap_(capacity) { v_.reserve(capacity); }
+  /// Adds a value (a latency [ms]), replacing the oldest once full.
   void add(double x) {
     if (v_.size() < cap_) v_.push_back(x);
     else v_[next_] = x;
     next_ = (next_ + 1) % cap_;
     ++total_;
   }
+  /// Percentiles of the window.
   Percentiles stats() const { return percentiles(v_); }
+  /// Values added since construction.
   std::uint64_t total() const { return total_; }
 
  private:
@@ -71,8 +78,8 @@ struct SensorHealth {
   double rate_hz = 0.0;       ///< events delivered to the SLAM per second over the period [Hz]
   std::uint64_t total = 0;    ///< events delivered since the start
   std::uint64_t dropped = 0;  ///< queue drops since the start
-  std::size_t queue_high_water = 0;
-  std::size_t queue_capacity = 0;
+  std::size_t queue_high_water = 0;  ///< most items queued at once [items]
+  std::size_t queue_capacity = 0;    ///< [items]
   double silent_s = 0.0;      ///< time since the last event [s]
 };
 
@@ -91,6 +98,7 @@ struct HealthSnapshot {
   std::uint64_t udp_failed = 0;
   double cpu_s = 0.0;       ///< process CPU time since the start [s]
 };
+/// The health line as JSON ({"type":"health",...}, no newline).
 std::string healthJson(const HealthSnapshot& h);
 
 /// Process CPU time (user + system) [s].
