@@ -84,3 +84,12 @@ TEST_CASE("robot config defaults and validation", "[live][config]") {
   e = errorOf("imu.gpio: 17\n");
   CHECK(e.find("is not chip:offset") != std::string::npos);
 }
+
+TEST_CASE("robot config: the NMEA output's serial line speed", "[live][config]") {
+  const fs::path p = writeConfig("publish.nmea_baud: 9600\n");
+  const auto c = loadRobotConfig(p);
+  fs::remove(p);
+  CHECK(c.publish.nmea_baud == 9600);
+  const std::string e = errorOf("publish.nmea_baud: 12345\n");
+  CHECK(e.find(":1: key 'publish.nmea_baud': value 12345 is not one of") != std::string::npos);
+}

@@ -8,9 +8,11 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pty.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -437,5 +439,32 @@ TEST_CASE("furrow-run HIL: a failing camera is retried with backoff, its error l
   CHECK(lines <= 4);  // the 1st, 2nd, 4th (8th) error of the streak
   CHECK(log.find("\"suppressed\":") != std::string::npos);
   CHECK(log.find("No such device") != std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run: NMEA published to a serial device is set raw at publish.nmea_baud", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_nmeatty_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  // the "device": the slave side of a pty this test holds (a tty with a settable speed)
+  int master = -1, slave = -1;
+  char name[256] = {};
+  REQUIRE(::openpty(&master, &slave, name, nullptr, nullptr) == 0);
+  live::RunOptions o;
+  o.robot = hilConfig(0);
+  o.robot.publish.nmea = name;
+  o.robot.publish.nmea_baud = 9600;
+  o.hil_dir = seq;
+  o.out = out;
+  o.duration_s = 1.0;
+  const live::RunReport r = live::runLive(o);
+  CHECK(r.clean_shutdown);
+  termios t{};
+  REQUIRE(::tcgetattr(slave, &t) == 0);
+  CHECK(::cfgetospeed(&t) == B9600);
+  CHECK((t.c_lflag & ICANON) == 0);  // raw
+  CHECK((t.c_oflag & OPOST) == 0);
+  ::close(slave);
+  ::close(master);
   fs::remove_all(out);
 }
