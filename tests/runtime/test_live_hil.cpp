@@ -8,9 +8,11 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pty.h>
 #include <signal.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
+#include <termios.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -21,6 +23,7 @@
 #include <sstream>
 #include <thread>
 
+#include "furrow/common/error.hpp"
 #include "furrow/drivers/gnss/receiver.hpp"
 #include "furrow/drivers/gnss/stream_lexer.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
@@ -333,5 +336,135 @@ TEST_CASE("furrow-run HIL: a dead IMU stops the pose output and the health line 
   const std::string health = readFile(out / "health.jsonl");
   CHECK(health.find("\"mode\":\"no_imu: pose not published\"") != std::string::npos);
   CHECK(readFile(out / "run.jsonl").find("\"event\":\"imu_error\"") != std::string::npos);
+  fs::remove_all(out);
+}
+
+namespace {
+/// Every item a reader delivered was fed to the SLAM or counted as dropped: nothing was left
+/// in a queue or waiting for IMU data when the run ended, and nothing was pushed after a queue
+/// closed (the readers are joined before the queues close and drain).
+void checkEverythingFedOrCounted(const live::RunReport& r) {
+  for (const live::QueueStats* q : {&r.imu_queue, &r.gnss_queue, &r.stereo_queue}) {
+    CHECK(q->rejected_closed == 0);
+    CHECK(q->size == 0);
+  }
+  CHECK(r.imu_queue.popped + r.imu_queue.dropped == r.imu_queue.pushed);
+  CHECK(r.gnss_queue.popped + r.gnss_queue.dropped == r.gnss_queue.pushed);
+  // the driver's every sample and the receiver's every epoch (its last, flushed when the reader
+  // stops, too) reached the queue
+  CHECK(r.imu_queue.pushed == r.imu_driver.samples);
+  CHECK(r.gnss_queue.pushed == r.gnss_epochs);
+  CHECK(r.imu_samples + r.imu_queue.dropped == r.imu_driver.samples);
+  CHECK(static_cast<std::uint64_t>(r.slam.gnss_fixes) == r.gnss_fixes);
+  // stereo: fed, dropped from the queue or as stale, or dropped because no IMU data covered it
+  CHECK(r.stereo_frames + r.frames_without_imu + r.stereo_queue.dropped == r.stereo_queue.pushed);
+}
+}  // namespace
+
+TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the SLAM or counted", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_drain_" + std::to_string(::getpid()));
+  SECTION("a run ended by its duration, mid-sequence: every IMU sample and GNSS epoch reaches the SLAM") {
+    fs::remove_all(out);
+    live::RunOptions o;
+    o.robot = hilConfig(0);
+    o.robot.publish.nmea = "";
+    o.hil_dir = seq;
+    o.out = out;
+    o.duration_s = 3.0;
+    const live::RunReport r = live::runLive(o);
+    std::cout << "drain (duration): " << live::reportJson(r) << "\n";
+    CHECK(r.clean_shutdown);
+    CHECK(r.imu_driver.samples > 200);
+    CHECK(r.gnss_epochs >= 8);
+    CHECK(r.stereo_frames >= 20);
+    checkEverythingFedOrCounted(r);
+  }
+  SECTION("a dead IMU: the pairs waiting for IMU data at the end are counted, not lost") {
+    fs::remove_all(out);
+    live::RunOptions o;
+    o.robot = hilConfig(0);
+    o.robot.publish.nmea = "";
+    o.hil_dir = seq;
+    o.out = out;
+    o.duration_s = 2.5;
+    o.hil_imu_tweak = [](drivers::imu::Mpu9250Emulator& chip) { chip.who_am_i = 0x00; };
+    const live::RunReport r = live::runLive(o);
+    std::cout << "drain (dead IMU): " << live::reportJson(r) << "\n";
+    CHECK(r.clean_shutdown);
+    CHECK(r.stereo_frames == 0);
+    // ~2 s of 15 Hz pairs, the last 0.5 s of them still waiting for IMU data when the run ended
+    CHECK(r.stereo_queue.pushed >= 20);
+    checkEverythingFedOrCounted(r);
+  }
+  fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run HIL: a failing camera is retried with backoff, its error logged rate-limited", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_badcam_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  struct Broken final : drivers::camera::FrameSource {
+    std::atomic<int>* calls;
+    std::optional<drivers::camera::RawFrame> next(int) override {
+      ++*calls;
+      throw Error("VIDIOC_DQBUF: No such device");
+    }
+  };
+  std::atomic<int> calls{0};
+  live::RunOptions o;
+  o.robot = hilConfig(0);
+  o.robot.publish.nmea = "";
+  o.hil_dir = seq;
+  o.out = out;
+  o.duration_s = 3.0;
+  o.hil_camera_wrap = [&](std::unique_ptr<drivers::camera::FrameSource>) {
+    auto b = std::make_unique<Broken>();
+    b->calls = &calls;
+    return std::unique_ptr<drivers::camera::FrameSource>(std::move(b));
+  };
+  const live::RunReport r = live::runLive(o);
+  CHECK(r.clean_shutdown);
+  CHECK(r.stereo_frames == 0);
+  // retries 0.1, 0.2, 0.4, 0.8, 1.6 s apart: about 5 attempts in 3 s (not one per loop turn)
+  CHECK(calls.load() >= 3);
+  CHECK(calls.load() <= 8);
+  CHECK(r.camera_errors == static_cast<std::uint64_t>(calls.load()));
+  const std::string log = readFile(out / "run.jsonl");
+  std::size_t lines = 0;
+  for (std::size_t at = log.find("\"event\":\"camera_error\""); at != std::string::npos;
+       at = log.find("\"event\":\"camera_error\"", at + 1))
+    ++lines;
+  CHECK(lines >= 2);
+  CHECK(lines <= 4);  // the 1st, 2nd, 4th (8th) error of the streak
+  CHECK(log.find("\"suppressed\":") != std::string::npos);
+  CHECK(log.find("No such device") != std::string::npos);
+  fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run: NMEA published to a serial device is set raw at publish.nmea_baud", "[live][hil]") {
+  const fs::path seq = slamtest::sequence();
+  const fs::path out = fs::temp_directory_path() / ("furrow_live_nmeatty_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  // the "device": the slave side of a pty this test holds (a tty with a settable speed)
+  int master = -1, slave = -1;
+  char name[256] = {};
+  REQUIRE(::openpty(&master, &slave, name, nullptr, nullptr) == 0);
+  live::RunOptions o;
+  o.robot = hilConfig(0);
+  o.robot.publish.nmea = name;
+  o.robot.publish.nmea_baud = 9600;
+  o.hil_dir = seq;
+  o.out = out;
+  o.duration_s = 1.0;
+  const live::RunReport r = live::runLive(o);
+  CHECK(r.clean_shutdown);
+  termios t{};
+  REQUIRE(::tcgetattr(slave, &t) == 0);
+  CHECK(::cfgetospeed(&t) == B9600);
+  CHECK((t.c_lflag & ICANON) == 0);  // raw
+  CHECK((t.c_oflag & OPOST) == 0);
+  ::close(slave);
+  ::close(master);
   fs::remove_all(out);
 }

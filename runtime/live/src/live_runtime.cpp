@@ -1,8 +1,6 @@
 #include "furrow/live/live_runtime.hpp"
 
 #include <fcntl.h>
-#include <pty.h>
-#include <termios.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -25,15 +23,22 @@
 #include "furrow/drivers/imu/mpu9250_emulator.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/gnss/enu.hpp"
+#include "furrow/live/error_backoff.hpp"
 #include "furrow/live/hil.hpp"
 #include "furrow/live/nmea_publisher.hpp"
 #include "furrow/slam/run_log.hpp"
+#include "tty.hpp"
 
 namespace furrow::live {
 namespace fs = std::filesystem;
 using drivers::io::monotonicNowNs;
 
 namespace {
+
+/// Left and right frames within this of each other make a stereo pair [ns].
+constexpr TimeNs kMaxPairDtNs = 2'000'000;
+/// How long the camera reader waits for a frame of one device before checking for shutdown [ms].
+constexpr int kFrameWaitMs = 200;
 
 struct StereoItem {
   slam::StereoImages images;
@@ -65,32 +70,26 @@ class LineFile {
 };
 
 /// Where the NMEA stream goes besides published.nmea: a new pty (we hold the master side), a
-/// device or a file. Writes never block; bytes the consumer does not take are counted.
+/// serial device (raw, at `baud` [bit/s]) or a file. Writes never block; bytes the consumer
+/// does not take are counted. Throws furrow::Error naming the device when it cannot be set up.
 class NmeaSink {
  public:
-  explicit NmeaSink(const std::string& spec) {
+  NmeaSink(const std::string& spec, int baud) {
     if (spec.empty()) return;
     if (spec == "pty") {
-      int slave = -1;
-      char name[256] = {};
-      if (openpty(&fd_, &slave, name, nullptr, nullptr) != 0) throw Error(std::string("openpty: ") + std::strerror(errno));
-      termios t{};
-      if (tcgetattr(slave, &t) == 0) {
-        cfmakeraw(&t);
-        tcsetattr(slave, TCSANOW, &t);
-      }
-      ::close(slave);
-      pty_path_ = name;
-      fcntl(fd_, F_SETFL, fcntl(fd_, F_GETFL) | O_NONBLOCK);
+      detail::RawPty pty = detail::openRawPty();
+      fd_ = pty.master_fd;
+      pty_path_ = std::move(pty.slave_path);
       return;
     }
     fd_ = ::open(spec.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_NOCTTY | O_NONBLOCK | O_CLOEXEC, 0644);
     if (fd_ < 0) throw Error("publish.nmea " + spec + ": " + std::strerror(errno));
     if (isatty(fd_)) {
-      termios t{};
-      if (tcgetattr(fd_, &t) == 0) {
-        cfmakeraw(&t);
-        tcsetattr(fd_, TCSANOW, &t);
+      try {
+        detail::setRawTty(fd_, "publish.nmea " + spec, baud);
+      } catch (...) {
+        ::close(fd_);
+        throw;
       }
     }
   }
@@ -122,6 +121,17 @@ class NmeaSink {
   std::string pty_path_, tail_;
   std::uint64_t dropped_bytes_ = 0;
 };
+
+/// The MPU-9250 full scales of the config's values (validated there: 250/500/1000/2000 deg/s,
+/// 2/4/8/16 g).
+drivers::imu::GyroRange gyroRange(int dps) {
+  using G = drivers::imu::GyroRange;
+  return dps == 250 ? G::k250dps : dps == 500 ? G::k500dps : dps == 1000 ? G::k1000dps : G::k2000dps;
+}
+drivers::imu::AccelRange accelRange(int g) {
+  using A = drivers::imu::AccelRange;
+  return g == 2 ? A::k2g : g == 4 ? A::k4g : g == 8 ? A::k8g : A::k16g;
+}
 
 const char* trackingName(slam::TrackingState s) {
   switch (s) {
@@ -189,7 +199,7 @@ std::string reportJson(const RunReport& r) {
          std::to_string(r.gnss_fixes) + ",\"stereo_frames\":" + std::to_string(r.stereo_frames) +
          ",\"frames_without_imu\":" + std::to_string(r.frames_without_imu) + ",\"poses_published\":" +
          std::to_string(r.poses_published) + ",\"geo_poses\":" + std::to_string(r.geo_poses) + ",\"nmea_sentences\":" +
-         std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
+         std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"camera_errors\":" + std::to_string(r.camera_errors) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
          std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
          queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + "},\"latency_ms\":{\"n\":" +
          std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) + ",\"p99\":" +
@@ -237,7 +247,7 @@ RunReport runLive(const RunOptions& o) {
   LineFile traj(o.out / "trajectory.tum"), nmea_log(o.out / "published.nmea"), health_log(o.out / "health.jsonl");
   traj.write("# t[s] x y z qx qy qz qw  (body = IMU pose T_W_B, as published)\n");
   slam::RunLog log(o.out / "run.jsonl");
-  NmeaSink nmea_sink(rc.publish.nmea);
+  NmeaSink nmea_sink(rc.publish.nmea, rc.publish.nmea_baud);
   if (!nmea_sink.ptyPath().empty()) {
     report.nmea_pty = nmea_sink.ptyPath();
     LineFile f(o.out / "nmea_pty");
@@ -254,6 +264,7 @@ RunReport runLive(const RunOptions& o) {
   BoundedQueue<drivers::gnss::Solution> gnss_q(static_cast<std::size_t>(rc.queue.gnss));
   BoundedQueue<StereoItem> stereo_q(static_cast<std::size_t>(rc.queue.stereo));
   std::atomic<bool> quit{false}, imu_done{false}, cam_done{false};
+  std::atomic<std::uint64_t> camera_errors{0};
   std::string gnss_device = rc.gnss.device;
   std::unique_ptr<NmeaPtyPlayer> nmea_player;
   std::unique_ptr<drivers::imu::Mpu9250Emulator> emulator;
@@ -263,15 +274,18 @@ RunReport runLive(const RunOptions& o) {
   PngFrameSource *left_png = nullptr, *right_png = nullptr;
   drivers::imu::Mpu9250Config imu_cfg;
   imu_cfg.rate_hz = rc.imu.rate_hz;
-  imu_cfg.gyro_range = static_cast<drivers::imu::GyroRange>(rc.imu.gyro_dps == 250 ? 0 : rc.imu.gyro_dps == 500 ? 1 : rc.imu.gyro_dps == 1000 ? 2 : 3);
-  imu_cfg.accel_range = static_cast<drivers::imu::AccelRange>(rc.imu.accel_g == 2 ? 0 : rc.imu.accel_g == 4 ? 1 : rc.imu.accel_g == 8 ? 2 : 3);
+  imu_cfg.gyro_range = gyroRange(rc.imu.gyro_dps);
+  imu_cfg.accel_range = accelRange(rc.imu.accel_g);
   const TimeNs gnss_latency_ns = static_cast<TimeNs>(rc.gnss.latency_ms * 1e6);
   TimeNs end_mono = o.duration_s > 0 ? t_start + static_cast<TimeNs>(o.duration_s * 1e9) : std::numeric_limits<TimeNs>::max();
   std::optional<HilClock> hil_clock;
   if (o.hil_dir) {
     const fs::path& d = *o.hil_dir;
+    slam::AslOptions ao;
+    ao.load_ground_truth = false;
+    const slam::AslDataset seq = slam::loadAslDataset(d, ao);
     HilClock clock;
-    clock.seq0_ns = sequenceStartNs(d);
+    clock.seq0_ns = sequenceStartNs(seq);
     clock.mono0_ns = t_start + static_cast<TimeNs>(rc.hil.start_delay_s * 1e9);
     hil_clock = clock;
     const TimeNs to_seq = o.duration_s > 0 ? clock.toSeq(end_mono) : std::numeric_limits<TimeNs>::max();
@@ -280,14 +294,15 @@ RunReport runLive(const RunOptions& o) {
     gnss_device = nmea_player->slavePath();
     emulator = std::make_unique<drivers::imu::Mpu9250Emulator>(drivers::imu::Mpu9250Emulator::ClockMode::kMonotonic);
     emulator->record_sample_times = false;
-    emulator->setPlayback(loadImuPlayback(d, clock, clock.seq0_ns, to_seq));
+    emulator->setPlayback(loadImuPlayback(seq, clock, clock.seq0_ns, to_seq));
     if (o.hil_imu_tweak) o.hil_imu_tweak(*emulator);
     // the chip's rate is the sequence's (the playback's stamps define the instants)
     if (rig.imu_rate_hz > 0) imu_cfg.rate_hz = std::clamp(rig.imu_rate_hz, 4.0, 1000.0);
-    auto l = std::make_unique<PngFrameSource>(d, "cam0", clock, clock.seq0_ns, to_seq);
-    auto r = std::make_unique<PngFrameSource>(d, "cam1", clock, clock.seq0_ns, to_seq);
+    auto l = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kLeft, clock, clock.seq0_ns, to_seq);
+    auto r = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kRight, clock, clock.seq0_ns, to_seq);
     left_png = l.get(), right_png = r.get();
     left_src = std::move(l), right_src = std::move(r);
+    if (o.hil_camera_wrap) left_src = o.hil_camera_wrap(std::move(left_src));
     nmea_player->start(clock.seq0_ns, to_seq);
   } else {
     bus_owned = std::make_unique<drivers::imu::LinuxI2cBus>(rc.imu.i2c, static_cast<std::uint8_t>(rc.imu.address));
@@ -321,24 +336,21 @@ RunReport runLive(const RunOptions& o) {
   std::thread gnss_thread, imu_thread, cam_thread;
   // Whatever ends this function (normal end or an exception), the readers are told to stop and
   // are joined before the queues and devices they use go away.
+  // The queues stay open until then (a push never blocks), so that what a reader delivers
+  // before it stops (the GNSS receiver's last epoch, the IMU's last FIFO read) is still queued
+  // and drained into the SLAM at shutdown.
   struct Joiner {
     std::atomic<bool>& quit;
     NmeaPtyPlayer* player;
-    std::function<void()> close_queues;
     std::thread *a, *b, *c;
     void operator()() {
       quit = true;
       if (player) player->stop();
-      close_queues();
       for (std::thread* t : {a, b, c})
         if (t->joinable()) t->join();
     }
     ~Joiner() { (*this)(); }
-  } joiner{quit, nmea_player.get(), [&] {
-             imu_q.close();
-             gnss_q.close();
-             stereo_q.close();
-           }, &gnss_thread, &imu_thread, &cam_thread};
+  } joiner{quit, nmea_player.get(), &gnss_thread, &imu_thread, &cam_thread};
   gnss_thread = std::thread([&] {
     drivers::io::SerialConfig sc;
     sc.device = gnss_device;
@@ -374,21 +386,33 @@ RunReport runLive(const RunOptions& o) {
     imu_done = true;
   });
   cam_thread = std::thread([&] {
-    drivers::camera::StereoPairer pairer(2'000'000);
+    drivers::camera::StereoPairer pairer(kMaxPairDtNs);
+    // A failing camera is retried with exponential backoff, and its error logged at the 1st,
+    // 2nd, 4th, ... failure of a streak with the count of lines suppressed since the last one.
+    ErrorBackoff backoff;
     while (!quit.load()) {
       try {
         if (rc.camera.sbs && !o.hil_dir) {
-          if (auto f = left_src->next(200)) {
+          if (auto f = left_src->next(kFrameWaitMs)) {
             const auto st = drivers::camera::splitSideBySide(drivers::camera::toGrey(*f));
             pairer.pushLeft(st.left);
             pairer.pushRight(st.right);
           }
         } else {
-          if (auto f = left_src->next(200)) pairer.pushLeft(drivers::camera::toGrey(*f));
-          if (auto f = right_src->next(200)) pairer.pushRight(drivers::camera::toGrey(*f));
+          if (auto f = left_src->next(kFrameWaitMs)) pairer.pushLeft(drivers::camera::toGrey(*f));
+          if (auto f = right_src->next(kFrameWaitMs)) pairer.pushRight(drivers::camera::toGrey(*f));
         }
+        if (const std::uint64_t streak = backoff.succeeded())
+          log.write(slam::JsonLine("camera_recovered").add("errors", static_cast<std::int64_t>(streak)));
       } catch (const std::exception& e) {
-        log.write(slam::JsonLine("camera_error").add("what", e.what()));
+        const ErrorBackoff::Decision d = backoff.failed(monotonicNowNs());
+        if (d.log)
+          log.write(slam::JsonLine("camera_error")
+                        .add("what", e.what())
+                        .add("streak", static_cast<std::int64_t>(d.streak))
+                        .add("suppressed", static_cast<std::int64_t>(d.suppressed))
+                        .add("retry_in_s", static_cast<double>(d.retry_at_ns - monotonicNowNs()) * 1e-9));
+        sleepUntilMono(d.retry_at_ns, &quit);
       }
       while (auto p = pairer.pop()) {
         StereoItem it;
@@ -400,6 +424,7 @@ RunReport runLive(const RunOptions& o) {
       }
       if (left_png && left_png->done() && right_png->done()) break;
     }
+    camera_errors = backoff.total();
     cam_done = true;
   });
 
@@ -523,6 +548,45 @@ RunReport runLive(const RunOptions& o) {
                          fix.satellites};
   };
 
+  auto feedImu = [&](const drivers::imu::ImuSample& s) {
+    if (s.t_ns <= last_imu_ns) return;
+    slam.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
+    last_imu_ns = s.t_ns;
+    ++report.imu_samples;
+    imu_rate.add(monotonicNowNs());
+  };
+  // A stereo pair from the queue waits in `pending` until the IMU data covers its time.
+  auto takeStereo = [&](StereoItem&& st) {
+    cam_rate.add(monotonicNowNs());
+    pending.push_back(std::move(st));
+    if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
+      // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
+      // behind the camera
+      const bool covered = last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= pending.front().images.t_ns;
+      if (covered) ++frames_dropped_stale;
+      else ++report.frames_without_imu;
+      pending.pop_front();
+    }
+  };
+  // Feeds the pending pairs the IMU covers, in order; drops (counted) the ones that waited too
+  // long, or, when `final` (no IMU sample can come any more), every one not covered.
+  auto feedPending = [&](bool final) {
+    while (!pending.empty()) {
+      StereoItem& f = pending.front();
+      if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
+        exposure_ns = f.images.t_ns;
+        slam.addStereo(f.images);
+        ++report.stereo_frames;
+        pending.pop_front();
+      } else if (final || monotonicNowNs() - f.delivered_ns > kImuWaitNs) {
+        ++report.frames_without_imu;
+        pending.pop_front();
+      } else {
+        break;
+      }
+    }
+  };
+
   auto healthLine = [&](TimeNs now) {
     const double period_s = static_cast<double>(now - last_health) * 1e-9;
     last_health = now;
@@ -573,42 +637,12 @@ RunReport runLive(const RunOptions& o) {
       break;
     if (auto s = imu_q.pop(std::chrono::milliseconds(5))) {
       do {
-        imu::ImuSampled x{s->t_ns, s->gyro_rad_s, s->accel_m_s2};
-        if (s->t_ns > last_imu_ns) {
-          slam.addImu(x);
-          last_imu_ns = s->t_ns;
-          ++report.imu_samples;
-          imu_rate.add(monotonicNowNs());
-        }
+        feedImu(*s);
       } while ((s = imu_q.tryPop()));
     }
     while (auto g = gnss_q.tryPop()) feedGnss(*g);
-    while (auto st = stereo_q.tryPop()) {
-      cam_rate.add(monotonicNowNs());
-      pending.push_back(std::move(*st));
-      if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
-        // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
-        // behind the camera
-        const bool covered = last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= pending.front().images.t_ns;
-        if (covered) ++frames_dropped_stale;
-        else ++report.frames_without_imu;
-        pending.pop_front();
-      }
-    }
-    while (!pending.empty()) {
-      StereoItem& f = pending.front();
-      if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
-        exposure_ns = f.images.t_ns;
-        slam.addStereo(f.images);
-        ++report.stereo_frames;
-        pending.pop_front();
-      } else if (monotonicNowNs() - f.delivered_ns > kImuWaitNs) {
-        ++report.frames_without_imu;
-        pending.pop_front();
-      } else {
-        break;
-      }
-    }
+    while (auto st = stereo_q.tryPop()) takeStereo(std::move(*st));
+    feedPending(/*final=*/false);
     const TimeNs now = monotonicNowNs();
     if (now >= next_health) {
       healthLine(now);
@@ -618,7 +652,20 @@ RunReport runLive(const RunOptions& o) {
   }
 
   // ---- shutdown -------------------------------------------------------------------------------
+  // Readers first: stopped and joined, so that nothing is pushed any more; then everything still
+  // queued goes through the same feed code as in the loop (IMU first, so that it covers the
+  // pending stereo pairs it can), then the SLAM finishes and the outputs are flushed.
   joiner();
+  imu_q.close();
+  gnss_q.close();
+  stereo_q.close();
+  while (auto s = imu_q.tryPop()) feedImu(*s);
+  while (auto g = gnss_q.tryPop()) feedGnss(*g);
+  feedPending(/*final=*/true);
+  while (auto st = stereo_q.tryPop()) {  // one at a time: none is dropped for the queue's capacity
+    takeStereo(std::move(*st));
+    feedPending(/*final=*/true);
+  }
   slam.finish();
   healthLine(monotonicNowNs());
   report.imu_queue = imu_q.stats();
@@ -633,6 +680,7 @@ RunReport runLive(const RunOptions& o) {
     report.gnss_checksum_failures = lexer_stats.nmea_checksum_failures;
     if (!imu_error.empty()) log.write(slam::JsonLine("imu_error").add("what", imu_error));
   }
+  report.camera_errors = camera_errors.load();
   if (nmea_player) report.hil_gnss_epochs_written = nmea_player->epochsWritten();
   report.nmea_dropped_bytes = nmea_sink.droppedBytes();
   report.udp_sent = udp ? udp->sent() : 0;
