@@ -83,6 +83,17 @@
 #     sanitize and cross builds ended on the solver tests the same way. CMakeLists.txt now adds bench/ before
 #     tests/, and tests/CMakeLists.txt declares the heaviest test sources first (only the order
 #     changes; the ctest names are the same).
+#   - the solver's templates (session 6): GCC 12 spent 63 % of test_solver.cpp's -O0 compile in
+#     overload resolution (-ftime-report: 168 of 268 CPU s), mostly inside the per-block lambdas
+#     of solver/problem.hpp, which instantiated the Eigen expressions once per (block, block)
+#     pair of every functor type. They now only call kernels instantiated once per shape
+#     (R, D...); and LevenbergMarquardt<float/double> is instantiated once for all tests
+#     (tests/support/solver_instances.cpp, in furrow_catch_main) and once for furrow::slam,
+#     under FURROW_SOLVER_EXTERN_TEMPLATES. Measured with g++ -O0 -ftime-report, one source
+#     each: a TU adding an InertialResidual to a Problem 39.7 -> 20.2 CPU s, a TU calling
+#     LevenbergMarquardt<double>::solve 13.8 -> 2.4 CPU s (extern, back to back), test_solver.cpp 272 ->
+#     174 CPU s (overload resolution 168 -> 86). Same arithmetic: the solver tests and the
+#     Ceres bench give the same costs to every printed digit.
 #   Not taken:
 #   - splitting tests/core/test_solver.cpp (the heaviest source: 126 s native, 255 s under
 #     ASan) by theme into 4 executables: the themes that test float and double (BA, dense
