@@ -12,7 +12,8 @@ option(FURROW_TEST_PCH "Precompiled header (Catch2 + Eigen) for the test sources
 # names (suite.name) whose executables get FURROW_TEST_OPTIMIZED_FLAGS (default -O1) after the
 # build type's flags, e.g. the numerically heavy tests of a -O0 sanitizer build, which otherwise
 # spend minutes in unoptimised Eigen code. They do not use the precompiled header (built with
-# the other -O level).
+# the other -O level). The solver's code itself is compiled once, in furrow_catch_main, at the
+# build type's flags (FURROW_SOLVER_EXTERN_TEMPLATES), whatever this list holds.
 set(FURROW_TEST_OPTIMIZED "" CACHE STRING "Tests (suite.name) compiled with FURROW_TEST_OPTIMIZED_FLAGS")
 set(FURROW_TEST_OPTIMIZED_FLAGS "-O1" CACHE STRING "Extra compile flags of the FURROW_TEST_OPTIMIZED tests")
 

@@ -619,8 +619,10 @@ Summary solve(Problem<T>& problem, const Options& options = {}) {
 }  // namespace furrow::solver
 
 #if defined(FURROW_SOLVER_EXTERN_TEMPLATES)
-// Build-time option of furrow's own tests: the solver for float and double is instantiated once
-// (tests/support/solver_instances.cpp) instead of in every test source that uses it.
+// Build-time option of furrow's own builds (the tests, furrow::slam): the solver for float and
+// double is instantiated once (tests/support/solver_instances.cpp, runtime/slam/src/
+// solver_instances.cpp) instead of in every source that uses it. Header-only users leave it
+// undefined and get the usual implicit instantiation.
 extern template class furrow::solver::LevenbergMarquardt<float>;
 extern template class furrow::solver::LevenbergMarquardt<double>;
 #endif

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <deque>
+#include <exception>
 #include <iostream>
 #include <memory>
 #include <mutex>
@@ -283,6 +284,7 @@ RunReport runLive(const RunOptions& o) {
     const fs::path& d = *o.hil_dir;
     slam::AslOptions ao;
     ao.load_ground_truth = false;
+    ao.max_pair_dt_ns = kMaxPairDtNs;  // the sequence's pairs are those the live pairer would make
     const slam::AslDataset seq = slam::loadAslDataset(d, ao);
     HilClock clock;
     clock.seq0_ns = sequenceStartNs(seq);
@@ -302,7 +304,11 @@ RunReport runLive(const RunOptions& o) {
     auto r = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kRight, clock, clock.seq0_ns, to_seq);
     left_png = l.get(), right_png = r.get();
     left_src = std::move(l), right_src = std::move(r);
-    if (o.hil_camera_wrap) left_src = o.hil_camera_wrap(std::move(left_src));
+    if (o.hil_camera_wrap) {
+      // The wrapper owns (or drops) the PNG source from here: it is not watched for the end.
+      left_src = o.hil_camera_wrap(std::move(left_src));
+      left_png = right_png = nullptr;
+    }
     nmea_player->start(clock.seq0_ns, to_seq);
   } else {
     bus_owned = std::make_unique<drivers::imu::LinuxI2cBus>(rc.imu.i2c, static_cast<std::uint8_t>(rc.imu.address));
@@ -351,7 +357,26 @@ RunReport runLive(const RunOptions& o) {
     }
     ~Joiner() { (*this)(); }
   } joiner{quit, nmea_player.get(), &gnss_thread, &imu_thread, &cam_thread};
-  gnss_thread = std::thread([&] {
+  // A reader that throws (a log write failing, a device error outside the retry paths) must not
+  // take the process down through std::terminate: the first such error is kept, every thread
+  // is told to stop, the run shuts down as usual (drain, flush) and the error is rethrown after.
+  std::mutex reader_error_m;
+  std::exception_ptr reader_error;
+  std::string reader_error_where;
+  auto guarded = [&](const char* where, auto body) {
+    return [&, where, body]() mutable {
+      try {
+        body();
+      } catch (...) {
+        {
+          std::lock_guard<std::mutex> lock(reader_error_m);
+          if (!reader_error) reader_error = std::current_exception(), reader_error_where = where;
+        }
+        quit = true;
+      }
+    };
+  };
+  gnss_thread = std::thread(guarded("gnss", [&] {
     drivers::io::SerialConfig sc;
     sc.device = gnss_device;
     sc.baud = rc.gnss.baud;
@@ -363,8 +388,8 @@ RunReport runLive(const RunOptions& o) {
     std::lock_guard<std::mutex> lock(stats_m);
     lexer_stats = rx.lexerStats();
     asm_stats = rx.assemblerStats();
-  });
-  imu_thread = std::thread([&] {
+  }));
+  imu_thread = std::thread(guarded("imu", [&] {
     drivers::imu::Mpu9250 drv(bus, edges, imu_cfg);
     try {
       drv.init();
@@ -384,8 +409,8 @@ RunReport runLive(const RunOptions& o) {
     std::lock_guard<std::mutex> lock(stats_m);
     imu_stats = drv.stats();
     imu_done = true;
-  });
-  cam_thread = std::thread([&] {
+  }));
+  cam_thread = std::thread(guarded("camera", [&] {
     drivers::camera::StereoPairer pairer(kMaxPairDtNs);
     // A failing camera is retried with exponential backoff, and its error logged at the 1st,
     // 2nd, 4th, ... failure of a streak with the count of lines suppressed since the last one.
@@ -426,7 +451,7 @@ RunReport runLive(const RunOptions& o) {
     }
     camera_errors = backoff.total();
     cam_done = true;
-  });
+  }));
 
   // ---- the SLAM thread (this one) -------------------------------------------------------------
   UtcClock utc;
@@ -630,6 +655,7 @@ RunReport runLive(const RunOptions& o) {
       stopped = true;
       break;
     }
+    if (quit.load()) break;  // a reader failed (reader_error)
     const TimeNs now0 = monotonicNowNs();
     if (now0 >= end_mono) break;
     if (o.hil_dir && imu_done.load() && cam_done.load() && nmea_player->done() && imu_q.size() == 0 &&
@@ -692,6 +718,14 @@ RunReport runLive(const RunOptions& o) {
   report.clean_shutdown = closed;
   health_log.write(reportJson(report) + "\n");
   report.clean_shutdown = health_log.close() && closed;
+  if (reader_error) {
+    try {
+      std::rethrow_exception(reader_error);
+    } catch (const std::exception& e) {
+      throw Error(std::string("furrow-run: the ") + reader_error_where + " reader failed: " + e.what() +
+                  " (outputs were flushed up to that point)");
+    }
+  }
   return report;
 }
 

@@ -13,6 +13,8 @@ namespace fs = std::filesystem;
 namespace {
 /// The line speeds termios has constants for [bit/s].
 constexpr std::initializer_list<int> kBauds = {4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
+// publish.nmea_baud may also be 0: the device keeps the speed it has (stty, udev).
+constexpr std::initializer_list<int> kBaudsOrKeep = {0, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
 }  // namespace
 
 RobotConfig loadRobotConfig(const fs::path& file) {
@@ -51,7 +53,7 @@ RobotConfig loadRobotConfig(const fs::path& file) {
   c.queue.gnss = k.integer("queue.gnss", c.queue.gnss, 2, 100'000);
   c.queue.stereo = k.integer("queue.stereo", c.queue.stereo, 1, 1000);
   c.publish.nmea = k.text("publish.nmea", c.publish.nmea);
-  c.publish.nmea_baud = k.oneOf("publish.nmea_baud", c.publish.nmea_baud, kBauds);
+  c.publish.nmea_baud = k.oneOf("publish.nmea_baud", c.publish.nmea_baud, kBaudsOrKeep);
   c.publish.nmea_talker = k.text("publish.nmea_talker", c.publish.nmea_talker);
   if (c.publish.nmea_talker.size() != 2 || !std::isupper(static_cast<unsigned char>(c.publish.nmea_talker[0])) ||
       !std::isupper(static_cast<unsigned char>(c.publish.nmea_talker[1])))

@@ -14,7 +14,8 @@ namespace furrow::live::detail {
 namespace {
 
 std::string sysError(const std::string& device, const char* call) {
-  return device + ": " + call + ": " + std::strerror(errno);
+  const int e = errno;  // before any allocation below can change it
+  return device + ": " + call + ": " + std::strerror(e);
 }
 
 speed_t baudConstant(int baud, const std::string& device) {
@@ -57,7 +58,7 @@ RawPty openRawPty() {
   RawPty p;
   int slave = -1;
   char name[256] = {};
-  if (openpty(&p.master_fd, &slave, name, nullptr, nullptr) != 0) throw Error(std::string("openpty: ") + std::strerror(errno));
+  if (openpty(&p.master_fd, &slave, name, nullptr, nullptr) != 0) throw Error(sysError("pty", "openpty"));
   p.slave_path = name;
   try {
     setRawTty(slave, p.slave_path, 0);

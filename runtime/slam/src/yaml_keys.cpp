@@ -26,10 +26,11 @@ YAML::Node loadYamlFile(const fs::path& file) {
 YamlKeys::YamlKeys(const fs::path& file, const YAML::Node& root, bool scalars_only) : file_(file) {
   if (!root.IsMap()) fail("the file must be a YAML mapping of keys", 0);
   for (auto it = root.begin(); it != root.end(); ++it) {
-    const std::string key = it->first.as<std::string>();
     const int line = it->first.Mark().line + 1;
+    if (!it->first.IsScalar()) fail("a key must be a plain name", line);
+    const std::string key = it->first.as<std::string>();
     if (nodes_.count(key)) fail("key '" + key + "' appears twice", line);
-    if (scalars_only && !it->second.IsScalar() && !it->second.IsNull())
+    if (scalars_only && !it->second.IsScalar())
       fail("key '" + key + "': a single value is expected (keys are flat, e.g. gnss.baud)", line);
     nodes_[key] = it->second;
     lines_[key] = line;

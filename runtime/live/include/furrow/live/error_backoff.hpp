@@ -37,7 +37,7 @@ class ErrorBackoff {
     } else {
       ++suppressed_;
     }
-    delay_ns_ = streak_ == 1 ? first_delay_ns_ : std::min(max_delay_ns_, 2 * delay_ns_);
+    delay_ns_ = streak_ == 1 ? first_delay_ns_ : (delay_ns_ > max_delay_ns_ / 2 ? max_delay_ns_ : 2 * delay_ns_);
     d.retry_at_ns = now_ns + delay_ns_;
     ++total_;
     return d;

@@ -48,6 +48,7 @@ struct RunOptions {
   /// HIL: changes the emulated MPU-9250 before the driver opens it (fault injection in tests).
   std::function<void(drivers::imu::Mpu9250Emulator&)> hil_imu_tweak;
   /// HIL: replaces the left camera's frame source (gets the PNG source; fault injection in tests).
+  /// A wrapped run does not end at the end of the sequence's images: set duration_s.
   std::function<std::unique_ptr<drivers::camera::FrameSource>(std::unique_ptr<drivers::camera::FrameSource>)>
       hil_camera_wrap;
 };

@@ -26,7 +26,7 @@
 /// | `camera.fps` | 15 | [Hz] |
 /// | `queue.imu`, `queue.gnss`, `queue.stereo` | 2000, 64, 4 | reader → SLAM queue capacities [items] (drop-oldest) |
 /// | `publish.nmea` | "" | "" none, "pty" a new pseudo-terminal (its slave path in OUT/nmea_pty), or a device / file path |
-/// | `publish.nmea_baud` | 115200 | line speed when `publish.nmea` is a serial device [bit/s] (4800 ... 921600) |
+/// | `publish.nmea_baud` | 0 | line speed when `publish.nmea` is a serial device [bit/s] (4800 ... 921600; 0: keep the device's) |
 /// | `publish.nmea_talker` | GP | talker id of the sentences |
 /// | `publish.geoid_sep_m` | 0 | geoid separation written in GGA [m] |
 /// | `publish.udp_address` | 127.0.0.1 | JSON lines destination (numeric IPv4) |
@@ -72,7 +72,7 @@ struct RobotConfig {
   } queue;  ///< reader → SLAM queues (drop-oldest)
   struct Publish {
     std::string nmea;                        ///< "" none, "pty", or a device / file path
-    int nmea_baud = 115200;  ///< [bit/s], when `nmea` is a serial device
+    int nmea_baud = 0;  ///< [bit/s], when `nmea` is a serial device (0: keep its speed; raw mode is set either way)
     std::string nmea_talker = "GP";          ///< talker id of the sentences
     double geoid_sep_m = 0.0;                ///< geoid separation written in GGA [m]
     std::string udp_address = "127.0.0.1";   ///< JSON lines destination (numeric IPv4)
