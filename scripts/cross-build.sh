@@ -18,11 +18,18 @@
 # /var/cache/furrow-sysroots}); FURROW_SYSROOT=DIR uses an existing one instead (e.g. a copy of
 # the target's own root file system). Needs g++-<triple>, qemu-user and mmdebstrap
 # (scripts/install-deps.sh --cross).
+#
+# Tests under the emulator: ctest runs every test through qemu-user -L <sysroot>
+# (CMAKE_CROSSCOMPILING_EMULATOR). Tests that start furrow's own commands (runtime.slam_cli:
+# furrow-slam, runtime.live_hil: furrow-run) get build-machine wrappers that run the command
+# through the emulator too (tests/CMakeLists.txt). The tests' temporary files go to
+# <build>/test-tmp (TMPDIR), so that an emulated run neither shares fixed-name files with a
+# native test run on the same machine nor reuses the smoke sequence a native build generated.
 set -euo pipefail
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 jobs="${FURROW_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 
-usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,29p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 arch="" full=0 run_tests=1 build="" cpu="" extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -81,5 +88,6 @@ echo "== furrow"
 cmake -S "$src" -B "$build" "${generator[@]}" "${args[@]}" "${common[@]}" "${extra[@]}"
 cmake --build "$build" -j "$jobs"
 if [ "$run_tests" -eq 1 ]; then
-  ctest --test-dir "$build" --output-on-failure --no-tests=error -j "$jobs"
+  mkdir -p "$build/test-tmp"
+  TMPDIR="$build/test-tmp" ctest --test-dir "$build" --output-on-failure --no-tests=error -j "$jobs"
 fi

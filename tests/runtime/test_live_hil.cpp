@@ -271,7 +271,11 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
 
 TEST_CASE("furrow-run stops cleanly on SIGTERM with its outputs flushed", "[live][hil]") {
   const fs::path seq = slamtest::sequence();
-  const fs::path exe = fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "runtime/live/furrow-run";
+  // furrow-run next to this test in the build tree (FURROW_RUN_EXE overrides: a cross build's
+  // emulator wrapper, tests/CMakeLists.txt)
+  const char* env_exe = std::getenv("FURROW_RUN_EXE");
+  const fs::path exe = env_exe ? fs::path(env_exe)
+                               : fs::read_symlink("/proc/self/exe").parent_path().parent_path() / "runtime/live/furrow-run";
   REQUIRE(fs::exists(exe));
   const fs::path out = fs::temp_directory_path() / ("furrow_live_sigterm_" + std::to_string(::getpid()));
   fs::remove_all(out);
