@@ -12,5 +12,6 @@ furrow_target_options(furrow_live)
 add_executable(furrow-run tools/furrow_run.cpp)
 target_link_libraries(furrow-run PRIVATE furrow_live)
 furrow_target_options(furrow-run)
+install(TARGETS furrow-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 target_link_libraries(furrow_runtime INTERFACE furrow_live)

@@ -24,6 +24,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/furrow_slam.cpp)
   add_executable(furrow-slam tools/furrow_slam.cpp)
   target_link_libraries(furrow-slam PRIVATE furrow_slam furrow::eval)
   furrow_target_options(furrow-slam)
+  install(TARGETS furrow-slam RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 
 target_link_libraries(furrow_runtime INTERFACE furrow_slam)
