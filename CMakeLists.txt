@@ -46,8 +46,14 @@ install(EXPORT furrowTargets NAMESPACE furrow:: DESTINATION ${CMAKE_INSTALL_LIBD
 configure_package_config_file(cmake/furrowConfig.cmake.in
   ${PROJECT_BINARY_DIR}/furrowConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/furrow)
+# Header-only unless the drivers (static libraries, component `drivers`) are installed too: then
+# the version file also checks the consumer's pointer size.
+set(furrow_arch_independent ARCH_INDEPENDENT)
+if(FURROW_BUILD_DRIVERS AND EXISTS ${PROJECT_SOURCE_DIR}/drivers/CMakeLists.txt)
+  set(furrow_arch_independent "")
+endif()
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/furrowConfigVersion.cmake
-  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+  COMPATIBILITY SameMinorVersion ${furrow_arch_independent})
 install(FILES
   ${PROJECT_BINARY_DIR}/furrowConfig.cmake
   ${PROJECT_BINARY_DIR}/furrowConfigVersion.cmake

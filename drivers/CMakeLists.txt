@@ -1,7 +1,12 @@
 # furrow::drivers: sensor drivers (GNSS NMEA/UBX over serial, MPU-9250 over I2C + GPIO, V4L2).
 # Layers: pure parsers (no system calls), protocol drivers over small interfaces, Linux transports.
+# Installed and exported as the optional package component `drivers`
+# (find_package(furrow CONFIG COMPONENTS drivers) -> furrow::drivers; cmake/furrowConfig.cmake.in
+# finds the same dependencies again, so keep the two lists in step).
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET libgpiod)
+# The prefix FURROW_GPIOD names the imported target PkgConfig::FURROW_GPIOD, which the exported
+# static library refers to and the package config recreates.
+pkg_check_modules(FURROW_GPIOD REQUIRED IMPORTED_TARGET libgpiod)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc calib3d imgcodecs)
 
 set(FURROW_DRIVERS_PARSER_SOURCES
@@ -13,7 +18,9 @@ set(FURROW_DRIVERS_PARSER_SOURCES
 
 # The pure layer on its own (also what the fuzzers link).
 add_library(furrow_drivers_parsers STATIC ${FURROW_DRIVERS_PARSER_SOURCES})
-target_include_directories(furrow_drivers_parsers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(furrow_drivers_parsers PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(furrow_drivers_parsers PUBLIC furrow::core)
 set_target_properties(furrow_drivers_parsers PROPERTIES POSITION_INDEPENDENT_CODE ON)
 furrow_target_options(furrow_drivers_parsers)
@@ -25,14 +32,23 @@ file(GLOB FURROW_DRIVERS_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/src/camera/*.cpp)
 add_library(furrow_drivers STATIC ${FURROW_DRIVERS_SOURCES})
 add_library(furrow::drivers ALIAS furrow_drivers)
-target_include_directories(furrow_drivers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(furrow_drivers PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 find_package(Threads REQUIRED)
 # OpenCV is public (camera/frames.hpp uses cv::Mat); libgpiod stays an implementation detail
 target_link_libraries(furrow_drivers
   PUBLIC furrow_drivers_parsers furrow::core ${OpenCV_LIBS} Threads::Threads
-  PRIVATE PkgConfig::GPIOD)
-target_include_directories(furrow_drivers SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+  PRIVATE PkgConfig::FURROW_GPIOD)
+# (installed: OpenCV's imported targets carry their include directories)
+target_include_directories(furrow_drivers SYSTEM PUBLIC $<BUILD_INTERFACE:${OpenCV_INCLUDE_DIRS}>)
 furrow_target_options(furrow_drivers)
+
+set_target_properties(furrow_drivers_parsers PROPERTIES EXPORT_NAME drivers_parsers)
+set_target_properties(furrow_drivers PROPERTIES EXPORT_NAME drivers)
+install(DIRECTORY include/furrow DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS furrow_drivers_parsers furrow_drivers EXPORT furrowDriversTargets)
+install(EXPORT furrowDriversTargets NAMESPACE furrow:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/furrow)
 
 foreach(tool gnss_cat imu_cat cam_cat)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/${tool}.cpp)
