@@ -25,11 +25,21 @@
 # through the emulator too (tests/CMakeLists.txt). The tests' temporary files go to
 # <build>/test-tmp (TMPDIR), so that an emulated run neither shares fixed-name files with a
 # native test run on the same machine nor reuses the smoke sequence a native build generated.
+#
+# Left out of the emulated run by default (FURROW_CROSS_CTEST_EXCLUDE, a ctest -E regex; set it
+# to the empty string to run them too; the script prints what it leaves out):
+#   runtime.slam_system, runtime.slam_gnss_faults: each runs the whole SLAM over the 20 s smoke
+#   sequence several times. Under qemu-aarch64 furrow-slam needs 24x the CPU time of the native
+#   build (smoke sequence, tight, --deterministic: 174.8 CPU s against 7.3; 605 s wall at load
+#   ~11), and natively these two take 36 s and 78 s (scripts/test.sh, "Build time"), so they
+#   would need ~860 s and ~1900 s of CPU under the emulator, at or over their 900 s ctest
+#   timeout even on an idle machine. The same code runs natively in every stage of
+#   scripts/test.sh, and one SLAM run on the target ISA is covered by runtime.slam_cli.
 set -euo pipefail
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 jobs="${FURROW_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 
-usage() { sed -n '2,29p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,38p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 arch="" full=0 run_tests=1 build="" cpu="" extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -89,5 +99,11 @@ cmake -S "$src" -B "$build" "${generator[@]}" "${args[@]}" "${common[@]}" "${ext
 cmake --build "$build" -j "$jobs"
 if [ "$run_tests" -eq 1 ]; then
   mkdir -p "$build/test-tmp"
-  TMPDIR="$build/test-tmp" ctest --test-dir "$build" --output-on-failure --no-tests=error -j "$jobs"
+  exclude="${FURROW_CROSS_CTEST_EXCLUDE-^runtime\.(slam_system|slam_gnss_faults)\$}"
+  ctest_args=()
+  if [ -n "$exclude" ]; then
+    ctest_args=(-E "$exclude")
+    echo "cross-build.sh: not run under the emulator (too slow, see the header): ctest -E '$exclude'"
+  fi
+  TMPDIR="$build/test-tmp" ctest --test-dir "$build" --output-on-failure --no-tests=error -j "$jobs" "${ctest_args[@]}"
 fi
