@@ -35,11 +35,16 @@
 #   would need ~860 s and ~1900 s of CPU under the emulator, at or over their 900 s ctest
 #   timeout even on an idle machine. The same code runs natively in every stage of
 #   scripts/test.sh, and one SLAM run on the target ISA is covered by runtime.slam_cli.
+#   runtime.live_hil: plays the smoke sequence in real time into the live SLAM; emulated, the
+#   SLAM cannot keep up by construction (measured, load ~11: 19 of 301 stereo frames processed,
+#   the rest dropped by the bounded queue, exposure->pose p99 9.9 s, 16 poses published instead
+#   of >= 250; the test then hit its 900 s timeout). Real-time figures mean something only on
+#   the target itself.
 set -euo pipefail
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 jobs="${FURROW_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 
-usage() { sed -n '2,38p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,42p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 arch="" full=0 run_tests=1 build="" cpu="" extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -99,7 +104,7 @@ cmake -S "$src" -B "$build" "${generator[@]}" "${args[@]}" "${common[@]}" "${ext
 cmake --build "$build" -j "$jobs"
 if [ "$run_tests" -eq 1 ]; then
   mkdir -p "$build/test-tmp"
-  exclude="${FURROW_CROSS_CTEST_EXCLUDE-^runtime\.(slam_system|slam_gnss_faults)\$}"
+  exclude="${FURROW_CROSS_CTEST_EXCLUDE-^runtime\.(slam_system|slam_gnss_faults|live_hil)\$}"
   ctest_args=()
   if [ -n "$exclude" ]; then
     ctest_args=(-E "$exclude")
