@@ -34,7 +34,9 @@
 #   ~11), and natively these two take 36 s and 78 s (scripts/test.sh, "Build time"), so they
 #   would need ~860 s and ~1900 s of CPU under the emulator, at or over their 900 s ctest
 #   timeout even on an idle machine. The same code runs natively in every stage of
-#   scripts/test.sh, and one SLAM run on the target ISA is covered by runtime.slam_cli.
+#   scripts/test.sh. runtime.slam_cli (several furrow-slam runs, 43 s natively) stays in: at
+#   load ~11 it got through its usage, generated-sequence and EuRoC cases through the emulator
+#   wrapper and then hit the 900 s timeout; on a quieter machine it should fit (not measured).
 #   runtime.live_hil: plays the smoke sequence in real time into the live SLAM; emulated, the
 #   SLAM cannot keep up by construction (measured, load ~11: 19 of 301 stereo frames processed,
 #   the rest dropped by the bounded queue, exposure->pose p99 9.9 s, 16 poses published instead
@@ -44,7 +46,7 @@ set -euo pipefail
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 jobs="${FURROW_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 
-usage() { sed -n '2,42p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,44p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 arch="" full=0 run_tests=1 build="" cpu="" extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
