@@ -88,6 +88,17 @@ live::RobotConfig hilConfig(int udp_port) {
   return rc;
 }
 
+/// A short HIL run of `seq` into `out`: no UDP, no NMEA output, ended by its duration.
+live::RunOptions shortHilRun(const fs::path& seq, const fs::path& out, double duration_s) {
+  live::RunOptions o;
+  o.robot = hilConfig(0);
+  o.robot.publish.nmea = "";
+  o.hil_dir = seq;
+  o.out = out;
+  o.duration_s = duration_s;
+  return o;
+}
+
 }  // namespace
 
 TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, NMEA and UDP out", "[live][hil]") {
@@ -323,12 +334,7 @@ TEST_CASE("furrow-run HIL: a dead IMU stops the pose output and the health line 
   const fs::path seq = slamtest::sequence();
   const fs::path out = fs::temp_directory_path() / ("furrow_live_noimu_" + std::to_string(::getpid()));
   fs::remove_all(out);
-  live::RunOptions o;
-  o.robot = hilConfig(0);
-  o.robot.publish.nmea = "";
-  o.hil_dir = seq;
-  o.out = out;
-  o.duration_s = 4.0;
+  live::RunOptions o = shortHilRun(seq, out, 4.0);
   o.hil_imu_tweak = [](drivers::imu::Mpu9250Emulator& chip) { chip.who_am_i = 0x00; };  // not an MPU-9250: init fails
   const live::RunReport r = live::runLive(o);
   CHECK(r.clean_shutdown);
@@ -370,12 +376,7 @@ TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the S
   const fs::path out = fs::temp_directory_path() / ("furrow_live_drain_" + std::to_string(::getpid()));
   SECTION("a run ended by its duration, mid-sequence: every IMU sample and GNSS epoch reaches the SLAM") {
     fs::remove_all(out);
-    live::RunOptions o;
-    o.robot = hilConfig(0);
-    o.robot.publish.nmea = "";
-    o.hil_dir = seq;
-    o.out = out;
-    o.duration_s = 3.0;
+    live::RunOptions o = shortHilRun(seq, out, 3.0);
     const live::RunReport r = live::runLive(o);
     std::cout << "drain (duration): " << live::reportJson(r) << "\n";
     CHECK(r.clean_shutdown);
@@ -386,12 +387,7 @@ TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the S
   }
   SECTION("a dead IMU: the pairs waiting for IMU data at the end are counted, not lost") {
     fs::remove_all(out);
-    live::RunOptions o;
-    o.robot = hilConfig(0);
-    o.robot.publish.nmea = "";
-    o.hil_dir = seq;
-    o.out = out;
-    o.duration_s = 2.5;
+    live::RunOptions o = shortHilRun(seq, out, 2.5);
     o.hil_imu_tweak = [](drivers::imu::Mpu9250Emulator& chip) { chip.who_am_i = 0x00; };
     const live::RunReport r = live::runLive(o);
     std::cout << "drain (dead IMU): " << live::reportJson(r) << "\n";
@@ -416,12 +412,7 @@ TEST_CASE("furrow-run HIL: a failing camera is retried with backoff, its error l
     }
   };
   std::atomic<int> calls{0};
-  live::RunOptions o;
-  o.robot = hilConfig(0);
-  o.robot.publish.nmea = "";
-  o.hil_dir = seq;
-  o.out = out;
-  o.duration_s = 3.0;
+  live::RunOptions o = shortHilRun(seq, out, 3.0);
   o.hil_camera_wrap = [&](std::unique_ptr<drivers::camera::FrameSource>) {
     auto b = std::make_unique<Broken>();
     b->calls = &calls;

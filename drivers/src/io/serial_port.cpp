@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstring>
 #include <ctime>
+#include <type_traits>
 
 #include "furrow/common/error.hpp"
 
@@ -19,9 +20,9 @@ std::int64_t monotonicNowNs() {
   return static_cast<std::int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
 
-namespace {
+static_assert(std::is_same_v<speed_t, unsigned int>, "termiosSpeed returns speed_t as unsigned int");
 
-speed_t baudConstant(int baud) {
+unsigned int termiosSpeed(int baud, const std::string& who) {
   switch (baud) {
     case 4800: return B4800;
     case 9600: return B9600;
@@ -32,18 +33,16 @@ speed_t baudConstant(int baud) {
     case 230400: return B230400;
     case 460800: return B460800;
     case 921600: return B921600;
-    default: throw InvalidInput("serial: unsupported baud rate " + std::to_string(baud));
+    default: throw InvalidInput(who + ": unsupported baud rate " + std::to_string(baud));
   }
 }
-
-}  // namespace
 
 SerialPort::SerialPort(SerialConfig cfg) : SerialPort(std::move(cfg), Later{}) {
   if (!isOpen()) throw Error("serial: cannot open " + cfg_.device + ": " + last_error_);
 }
 
 SerialPort::SerialPort(SerialConfig cfg, Later) : cfg_(std::move(cfg)) {
-  baudConstant(cfg_.baud);  // validate early
+  termiosSpeed(cfg_.baud);  // validate early
   if (cfg_.retry_period_ms <= 0) throw InvalidInput("serial: retry period must be positive");
   tryOpen();
 }
@@ -83,7 +82,7 @@ bool SerialPort::tryOpen() {
   tio.c_cflag &= ~static_cast<tcflag_t>(CRTSCTS | CSTOPB);
   tio.c_cc[VMIN] = 0;
   tio.c_cc[VTIME] = 0;
-  const speed_t sp = baudConstant(cfg_.baud);
+  const speed_t sp = termiosSpeed(cfg_.baud);
   cfsetispeed(&tio, sp);
   cfsetospeed(&tio, sp);
   if (tcsetattr(fd, TCSANOW, &tio) != 0) {

@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "furrow/common/error.hpp"
+#include "furrow/drivers/io/serial_port.hpp"
 
 namespace furrow::live::detail {
 namespace {
@@ -16,21 +17,6 @@ namespace {
 std::string sysError(const std::string& device, const char* call) {
   const int e = errno;  // before any allocation below can change it
   return device + ": " + call + ": " + std::strerror(e);
-}
-
-speed_t baudConstant(int baud, const std::string& device) {
-  switch (baud) {
-    case 4800: return B4800;
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    case 460800: return B460800;
-    case 921600: return B921600;
-    default: throw Error(device + ": unsupported baud rate " + std::to_string(baud));
-  }
 }
 
 }  // namespace
@@ -42,7 +28,7 @@ void setRawTty(int fd, const std::string& device, int baud) {
   t.c_cflag |= CLOCAL | CREAD;
   t.c_cflag &= ~static_cast<tcflag_t>(CRTSCTS | CSTOPB);
   if (baud > 0) {
-    const speed_t sp = baudConstant(baud, device);
+    const speed_t sp = drivers::io::termiosSpeed(baud, device);
     if (cfsetispeed(&t, sp) != 0 || cfsetospeed(&t, sp) != 0) throw Error(sysError(device, "cfsetspeed"));
   }
   if (tcsetattr(fd, TCSANOW, &t) != 0) throw Error(sysError(device, "tcsetattr"));

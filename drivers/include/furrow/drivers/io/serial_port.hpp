@@ -11,6 +11,10 @@
 
 namespace furrow::drivers::io {
 
+/// The termios speed constant (speed_t: B4800 ... B921600) of a line speed [bit/s] from 4800 to
+/// 921600; throws furrow::InvalidInput "<who>: unsupported baud rate N" for any other.
+unsigned int termiosSpeed(int baud, const std::string& who = "serial");
+
 struct SerialConfig {
   std::string device;               ///< e.g. /dev/ttyACM0 or a udev /dev/serial/by-id link
   int baud = 115200;                ///< line speed [bit/s] (ignored by USB CDC-ACM devices)
