@@ -131,6 +131,16 @@ RigConfig loadRigConfig(const fs::path& file) {
   if (cfg.gnss_bias_state && cfg.gnss_realign_growth > 0)
     k.failKey("GNSS.realign_growth", "cannot be combined with GNSS.bias_state: 1 (a refit moves the origin the bias state estimates against)");
 
+  {
+    const std::string a = k.text("GNSS.anchor_prior", "filter");
+    if (a != "filter" && a != "fixed") k.failKey("GNSS.anchor_prior", "expected filter or fixed, got '" + a + "'");
+    cfg.gnss_anchor_filter = a == "filter";
+  }
+  cfg.gnss_drift_h_m = k.number("GNSS.drift_h_m_per_sqrt_s", cfg.gnss_drift_h_m, 1e-6, 10.0, "m/sqrt(s)");
+  cfg.gnss_drift_v_m = k.number("GNSS.drift_v_m_per_sqrt_s", cfg.gnss_drift_v_m, 1e-6, 10.0, "m/sqrt(s)");
+  cfg.gnss_drift_yaw_rad = k.number("GNSS.drift_yaw_rad_per_sqrt_s", cfg.gnss_drift_yaw_rad, 1e-8, 1.0, "rad/sqrt(s)");
+  cfg.gnss_drift_tilt_rad = k.number("GNSS.drift_tilt_rad_per_sqrt_s", cfg.gnss_drift_tilt_rad, 1e-8, 1.0, "rad/sqrt(s)");
+
   cfg.cam_time_offset_ns = static_cast<TimeNs>(k.number("Clock.cam_offset_ns", 0.0, -1e9, 1e9, "ns"));
   cfg.gnss_time_offset_ns = static_cast<TimeNs>(k.number("Clock.gnss_offset_ns", 0.0, -1e10, 1e10, "ns"));
 

@@ -182,6 +182,22 @@ void GnssFusion::tryAlign(const Map& m) {
   }
   s.aligned_pairs = s.attached.size();
   s.R_A0_W = a.T_W_A0.so3().inverse();
+  {
+    // The anchor filter starts from the fit's own uncertainty: the pairs' centroid (where yaw
+    // and position decorrelate) known to rms/√(3n) per axis, yaw to the fit's σ, tilt to the
+    // IMU's (2 mrad). Every pair so far is in the fit: absorption starts after them.
+    Vec3<double> c = Vec3<double>::Zero();
+    for (const auto& p : in_W) c += p;
+    c /= static_cast<double>(std::max<std::size_t>(1, in_W.size()));
+    const double sp = std::max(0.01, a.rms_m / std::sqrt(3.0 * static_cast<double>(std::max(1, a.n_used))));
+    const double sy = std::max(1e-4, a.yaw_std_deg * std::numbers::pi / 180.0);
+    Vec6<double> d;
+    d << 4e-6, 4e-6, sy * sy, sp * sp, sp * sp, sp * sp;
+    s.P_W = d.asDiagonal();
+    s.p_ref_W = c;
+    s.t_ref_ns = m.kfs.back().t_ns;
+    s.absorbed_below = static_cast<int>(m.kfs.size());
+  }
   // The origin of A0 in W from the fit over all pairs, not the antenna pose at the first fix:
   // the paper's choice makes the first fix's own error (σ per axis) a bias of every residual.
   if (opt_.origin_from_alignment) s.p_W_A0 = a.T_W_A0.translation();
@@ -216,6 +232,9 @@ void GnssFusion::collect(const Map& map, const std::vector<int>& kfs) {
 }
 
 void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
+  ba_first_free_ = -1;
+  for (std::size_t i = 0; i < win.kfs.size(); ++i)
+    if (!win.fixed[i] && (ba_first_free_ < 0 || win.kfs[i] < ba_first_free_)) ba_first_free_ = win.kfs[i];
   if (ba_map_ < 0 || items_.empty()) return;
   std::lock_guard<std::mutex> lock(mutex_);
   MapState& s = maps_.back();
@@ -271,10 +290,73 @@ void GnssFusion::finish(Map& map, solver::Problem<double>&) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (ba_map_ != map.id || maps_.empty()) return;
   MapState& s = maps_.back();
+  if (opt_.anchor_filter && s.aligned && ba_first_free_ > s.absorbed_below) absorb(map, ba_first_free_);
   if (opt_.bias_state && bias_block_ >= 0 && ba_bias_.allFinite()) {
     s.bias = ba_bias_;
     s.bias_t_ns = ba_t_ns_;
   }
+}
+
+void GnssFusion::absorb(const Map& m, int below) {
+  // The fixes of keyframes that left the window, linearised at the estimate they leave with:
+  // information on the rigid correction [ω; ρ] about p_ref (d p = ω × (p - p_ref) + ρ), so
+  //   J = d r / d[ω; ρ] = -R_A0W [-[p - p_ref]×, I],   P⁻¹ += Σ w Jᵀ Σ_z⁻¹ J,
+  // w the Huber weight at the residual (a fix beyond the gate adds nothing). Each fix is
+  // absorbed once, when its keyframe leaves the window: no information is counted twice.
+  MapState& s = maps_.back();
+  Mat6<double> H = Mat6<double>::Zero();
+  int n = 0;
+  below = std::min(below, static_cast<int>(m.kfs.size()));
+  for (int k = std::max(0, s.absorbed_below); k < below; ++k) {
+    const KeyFrame& K = m.kfs[k];
+    for (const GnssObservation& o : K.gnss) {
+      Vec3<double> z = o.z_A0_m;
+      if (opt_.propagate) z -= s.R_A0_W * (K.state.v_W * seconds(o.t_ns - K.t_ns));
+      const Vec3<double> p = K.state.T_W_B * ctx_.rig.lever_arm_m;
+      const Vec3<double> r = z - s.bias - s.R_A0_W * (p - s.p_W_A0);
+      const auto ldlt = o.cov_m2.ldlt();
+      const double chi2 = r.dot(ldlt.solve(r));
+      if (!std::isfinite(chi2) || chi2 > opt_.gate_chi2) continue;
+      const double w = chi2 > opt_.huber_sigma * opt_.huber_sigma ? opt_.huber_sigma / std::sqrt(chi2) : 1.0;
+      Mat<double, 3, 6> J;
+      J.leftCols<3>() = s.R_A0_W.matrix() * SO3<double>::hat(p - s.p_ref_W);
+      J.rightCols<3>() = -s.R_A0_W.matrix();
+      H += w * J.transpose() * ldlt.solve(J);
+      ++n;
+    }
+  }
+  s.absorbed_below = std::max(s.absorbed_below, below);
+  if (n == 0) return;
+  const Mat6<double> info = s.P_W.inverse() + H;
+  const Mat6<double> P = info.inverse();
+  if (P.allFinite()) s.P_W = 0.5 * (P + P.transpose());
+}
+
+std::optional<Mat6<double>> GnssFusion::anchorCovariance(const Map& map, int ref_kf) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!opt_.anchor_filter || maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return std::nullopt;
+  if (ref_kf < 0 || ref_kf >= static_cast<int>(map.kfs.size())) return std::nullopt;
+  MapState& s = maps_.back();
+  const KeyFrame& K = map.kfs[ref_kf];
+  const SE3d& T = K.state.T_W_B;
+  // Move the correction's reference to the anchor (ρ' = ρ + ω × (p_new - p_ref)), then add
+  // the drift the map accumulated while the anchors advanced to it (random walks).
+  Mat6<double> A = Mat6<double>::Identity();
+  A.bottomLeftCorner<3, 3>() = -SO3<double>::hat(T.translation() - s.p_ref_W);
+  s.P_W = A * s.P_W * A.transpose();
+  s.p_ref_W = T.translation();
+  if (K.t_ns > s.t_ref_ns) {
+    const double dt = seconds(K.t_ns - s.t_ref_ns);
+    Vec6<double> q;
+    q << opt_.drift_tilt_rad, opt_.drift_tilt_rad, opt_.drift_yaw_rad, opt_.drift_h_m, opt_.drift_h_m, opt_.drift_v_m;
+    s.P_W += Mat6<double>((q.cwiseProduct(q) * dt).asDiagonal());
+    s.t_ref_ns = K.t_ns;
+  }
+  // In the anchor's right perturbation (R Exp(δφ), t + R δt): δφ = Rᵀ ω, δt = Rᵀ ρ.
+  Mat6<double> B = Mat6<double>::Zero();
+  B.topLeftCorner<3, 3>() = T.so3().inverse().matrix();
+  B.bottomRightCorner<3, 3>() = B.topLeftCorner<3, 3>();
+  return Mat6<double>(B * s.P_W * B.transpose());
 }
 
 bool GnssFusion::observesDrift(const Map& map) const {

@@ -41,6 +41,12 @@ struct GnssOptions {
   bool bias_state = false;            // estimate a random-walk GNSS bias in A0
   double bias_walk_h_mps = 0.002, bias_walk_v_mps = 0.01;  // bias diffusion [m/√s]
   double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
+  // The anchors' prior (see anchorCovariance): a GNSS information filter on one rigid
+  // correction of the anchor keyframes, or (false) a fixed σ per anchor (Tuning::anchor_sigma_*).
+  bool anchor_filter = true;
+  // Drift of the stereo-inertial map that filter assumes, as random walks of the correction:
+  // horizontal, vertical [m/√s], yaw, roll/pitch [rad/√s].
+  double drift_h_m = 0.01, drift_v_m = 0.003, drift_yaw_rad = 2e-4, drift_tilt_rad = 2e-5;
 };
 
 class GnssFusion final : public BaFactorSource {
@@ -58,6 +64,7 @@ class GnssFusion final : public BaFactorSource {
   void add(solver::Problem<double>& problem, const BaWindow& window) override;
   void finish(Map& map, solver::Problem<double>& problem) override;
   bool observesDrift(const Map& map) const override;
+  std::optional<Mat6<double>> anchorCovariance(const Map& map, int ref_kf) override;
 
   /// The geo-reference of a map, once aligned.
   struct GeoFrame {
@@ -90,6 +97,13 @@ class GnssFusion final : public BaFactorSource {
     TimeNs gated_since_ns = -1;  // keyframe time from which the newest fixes were all gated
     std::string last_refusal;
     std::size_t aligned_pairs = 0;  // pairs at the last (re)alignment
+    // Anchor filter: covariance of a rigid correction (Exp(ω) about p_ref_W, then +ρ) of the
+    // map's past, coordinates [ω; ρ] in W [rad, m], at keyframe time t_ref_ns; the fixes of
+    // keyframes below absorbed_below are in it.
+    Mat6<double> P_W = Mat6<double>::Zero();
+    Vec3<double> p_ref_W = Vec3<double>::Zero();
+    TimeNs t_ref_ns = 0;
+    int absorbed_below = 0;
   };
   struct Item {
     int kf, index;
@@ -98,6 +112,7 @@ class GnssFusion final : public BaFactorSource {
   };
   void attach(Map& m, int kf, const gnss::Fix& fix);
   void tryAlign(const Map& m);
+  void absorb(const Map& m, int below);
 
   Context& ctx_;
   GnssOptions opt_;
@@ -112,6 +127,7 @@ class GnssFusion final : public BaFactorSource {
   TimeNs ba_t_ns_ = 0;
   Vec3<double> ba_bias_ = Vec3<double>::Zero();
   solver::BlockId bias_block_ = -1;
+  int ba_first_free_ = -1;  // oldest free keyframe of the BA being built
 };
 
 }  // namespace furrow::slam::detail

@@ -7,8 +7,10 @@
 #include "furrow/residuals/bias_random_walk.hpp"
 #include "furrow/residuals/inertial.hpp"
 #include "furrow/residuals/priors.hpp"
+#include "furrow/residuals/relative_pose.hpp"
 #include "furrow/residuals/reprojection.hpp"
 #include "furrow/solver/levenberg_marquardt.hpp"
+#include "furrow/solver/noise.hpp"
 
 namespace furrow::slam::detail {
 
@@ -20,6 +22,8 @@ constexpr double kGaugeSigma = 1e-4;        // [m], [rad]
 constexpr double kTiltSigma = 0.2;          // [rad]
 constexpr double kGyroBiasSigma = 0.02;     // [rad/s]
 constexpr double kAccelBiasSigma = 0.3;     // [m/s²]
+// Stiffness that holds a BA's anchors together when they move as one correction.
+constexpr double kRigidSigmaM = 1e-3, kRigidSigmaRad = 1e-4;
 }  // namespace
 
 LocalMapper::LocalMapper(Context& ctx) : ctx_(ctx) {}
@@ -208,6 +212,8 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   std::vector<ObsCopy> obs;
   int imu_stage = 0;
   bool soft_anchors = false;
+  int ref_anchor = -1;                  // slot of the reference anchor (soft anchors)
+  std::optional<Mat6<double>> anchor_cov;  // its prior: one rigid correction of all anchors
   {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     const Map& m = *ctx_.maps[map_id];
@@ -261,6 +267,14 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       for (const auto& s : slots) ids.push_back(s.id);
       factors_->collect(m, ids);
       soft_anchors = !inertial_only && factors_->observesDrift(m);
+      if (soft_anchors) {
+        // The reference anchor: the keyframe before the window, else the newest fixed one.
+        for (std::size_t s = 0; s < slots.size(); ++s)
+          if (!slots[s].free && (ref_anchor < 0 || slots[s].id == first - 1 ||
+                                 (slots[ref_anchor].id != first - 1 && slots[s].id > slots[ref_anchor].id)))
+            ref_anchor = static_cast<int>(s);
+        if (ref_anchor >= 0) anchor_cov = factors_->anchorCovariance(m, slots[ref_anchor].id);
+      }
     }
   }
 
@@ -284,7 +298,19 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     P.setFixed(b_bg[s], fixed);
     P.setFixed(b_ba[s], fixed);
   }
-  if (soft_anchors) {
+  if (soft_anchors && anchor_cov) {
+    // The anchors move together, as one rigid correction of the map's past (stiff relative
+    // poses to the reference anchor) under the source's prior (a GNSS information filter).
+    const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
+    Mat6<double> Lr = Mat6<double>::Zero();
+    Lr.topLeftCorner<3, 3>() = Mat3<double>::Identity() / kRigidSigmaRad;
+    Lr.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / kRigidSigmaM;
+    for (std::size_t s = 0; s < ns; ++s)
+      if (!slots[s].free && static_cast<int>(s) != ref_anchor)
+        P.addResidual(residuals::RelativePose<double>(T_ref_inv * slots[s].st.T_W_B), {b_pose[ref_anchor], b_pose[s]}, Lr);
+    P.addResidual(residuals::PosePrior<double>(slots[ref_anchor].st.T_W_B), {b_pose[ref_anchor]},
+                  solver::Gaussian<double, 6>::fromCovariance(*anchor_cov).sqrtInformation());
+  } else if (soft_anchors) {
     // With the anchors fixed, the window could only follow the visual-inertial drift of the
     // past and the GNSS factors would have no leverage on it (measured on rosario_like_01,
     // 120 s: tight ATE 0.234 m against vi 0.236 m). A prior keeps each anchor near its

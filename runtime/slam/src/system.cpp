@@ -72,6 +72,11 @@ struct System::Impl {
       go.alignment.max_yaw_std_deg = rig.gnss_align_max_yaw_std_deg;
       go.bias_state = rig.gnss_bias_state;
       go.realign_growth = rig.gnss_realign_growth;
+      go.anchor_filter = rig.gnss_anchor_filter;
+      go.drift_h_m = rig.gnss_drift_h_m;
+      go.drift_v_m = rig.gnss_drift_v_m;
+      go.drift_yaw_rad = rig.gnss_drift_yaw_rad;
+      go.drift_tilt_rad = rig.gnss_drift_tilt_rad;
       tight = std::make_unique<detail::GnssFusion>(ctx, go);
       mapper.setFactorSource(tight.get());
       mapper.on_keyframe = [this](detail::Map& m, int kf) { tight->onKeyframe(m, kf); };

@@ -101,6 +101,13 @@ struct RigConfig {
   double gnss_align_max_yaw_std_deg = 0.5; ///< [deg]
   double gnss_realign_growth = 0.0;        ///< 0: held; else refit when the pairs grew by this factor
   bool gnss_bias_state = false;
+  /// Prior of the keyframes anchoring a tight local BA (`GNSS.anchor_prior`): true ("filter"):
+  /// one rigid correction of the anchors with the covariance of a GNSS information filter
+  /// (runtime/slam/src/gnss_fusion.hpp); false ("fixed"): an independent fixed-σ prior per anchor.
+  bool gnss_anchor_filter = true;
+  /// Drift rates of the stereo-inertial map the anchor filter assumes (`GNSS.drift_*`):
+  /// horizontal, vertical [m/√s], yaw, tilt [rad/√s].
+  double gnss_drift_h_m = 0.01, gnss_drift_v_m = 0.003, gnss_drift_yaw_rad = 2e-4, gnss_drift_tilt_rad = 2e-5;
   // Time offsets of the sensors against the IMU clock (stamp - true time) [ns]
   TimeNs cam_time_offset_ns = 0;
   TimeNs gnss_time_offset_ns = 0;
