@@ -80,6 +80,25 @@ TEST_CASE("serial: clear errors for a missing device and a bad baud rate", "[ser
   CHECK_THROWS_AS(io::SerialPort(cfg), furrow::Error);
 }
 
+TEST_CASE("serial: one list of supported baud rates, named in the error", "[serial]") {
+  CHECK(io::kSupportedBauds.front() == 4800);
+  CHECK(io::kSupportedBauds.back() == 921600);
+  for (int b : io::kSupportedBauds) {
+    CHECK(io::isSupportedBaud(b));
+    CHECK_NOTHROW(io::termiosSpeed(b));
+  }
+  CHECK(io::termiosSpeed(9600) == B9600);
+  CHECK(io::termiosSpeed(921600) == B921600);
+  for (int b : {0, -9600, 1200, 12345, 1000000}) CHECK_FALSE(io::isSupportedBaud(b));
+  try {
+    io::termiosSpeed(12345, "gnss");
+    FAIL("12345 bit/s accepted");
+  } catch (const furrow::InvalidInput& e) {
+    CHECK(std::string(e.what()) ==
+          "gnss: unsupported baud rate 12345 (supported: 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)");
+  }
+}
+
 TEST_CASE("serial: raw mode and poll timeout on a pty", "[serial]") {
   Pty pty;
   io::SerialConfig cfg;

@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "furrow/common/error.hpp"
+#include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/live/robot_config.hpp"
 
 namespace fs = std::filesystem;
@@ -92,4 +93,20 @@ TEST_CASE("robot config: the NMEA output's serial line speed", "[live][config]")
   CHECK(c.publish.nmea_baud == 9600);
   const std::string e = errorOf("publish.nmea_baud: 12345\n");
   CHECK(e.find(":1: key 'publish.nmea_baud': value 12345 is not one of") != std::string::npos);
+}
+
+TEST_CASE("robot config: the baud rates are the serial layer's", "[live][config]") {
+  // every rate the drivers support, and only those (publish.nmea_baud also 0: keep the speed)
+  for (int b : furrow::drivers::io::kSupportedBauds) {
+    const fs::path p = writeConfig("gnss.baud: " + std::to_string(b) + "\npublish.nmea_baud: " + std::to_string(b) + "\n");
+    const auto c = loadRobotConfig(p);
+    fs::remove(p);
+    CHECK(c.gnss.baud == b);
+    CHECK(c.publish.nmea_baud == b);
+  }
+  CHECK(errorOf("publish.nmea_baud: 0\n").empty());
+  const std::string list = "4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600";
+  CHECK(errorOf("gnss.baud: 0\n").find("key 'gnss.baud': value 0 is not one of " + list) != std::string::npos);
+  CHECK(errorOf("gnss.baud: 1200\n").find("value 1200 is not one of " + list) != std::string::npos);
+  CHECK(errorOf("publish.nmea_baud: 1200\n").find("value 1200 is not one of 0, " + list) != std::string::npos);
 }

@@ -22,7 +22,9 @@ std::int64_t monotonicNowNs() {
 
 static_assert(std::is_same_v<speed_t, unsigned int>, "termiosSpeed returns speed_t as unsigned int");
 
-unsigned int termiosSpeed(int baud, const std::string& who) {
+namespace {
+// The termios constant of each of kSupportedBauds (B0 for any other rate).
+constexpr speed_t speedConstant(int baud) {
   switch (baud) {
     case 4800: return B4800;
     case 9600: return B9600;
@@ -33,8 +35,23 @@ unsigned int termiosSpeed(int baud, const std::string& who) {
     case 230400: return B230400;
     case 460800: return B460800;
     case 921600: return B921600;
-    default: throw InvalidInput(who + ": unsupported baud rate " + std::to_string(baud));
+    default: return B0;
   }
+}
+static_assert([] {
+  for (int b : kSupportedBauds)
+    if (speedConstant(b) == B0) return false;
+  return true;
+}(), "every rate of kSupportedBauds needs its termios constant in speedConstant");
+}  // namespace
+
+unsigned int termiosSpeed(int baud, const std::string& who) {
+  if (!isSupportedBaud(baud)) {
+    std::string list;
+    for (int b : kSupportedBauds) list += (list.empty() ? "" : ", ") + std::to_string(b);
+    throw InvalidInput(who + ": unsupported baud rate " + std::to_string(baud) + " (supported: " + list + ")");
+  }
+  return speedConstant(baud);
 }
 
 SerialPort::SerialPort(SerialConfig cfg) : SerialPort(std::move(cfg), Later{}) {

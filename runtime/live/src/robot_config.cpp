@@ -2,19 +2,25 @@
 
 #include <arpa/inet.h>
 
+#include <algorithm>
+#include <array>
 #include <cctype>
 
 #include "furrow/common/error.hpp"
+#include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/slam/yaml_keys.hpp"
 
 namespace furrow::live {
 namespace fs = std::filesystem;
 
 namespace {
-/// The line speeds termios has constants for [bit/s].
-constexpr std::initializer_list<int> kBauds = {4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
+using drivers::io::kSupportedBauds;
 // publish.nmea_baud may also be 0: the device keeps the speed it has (stty, udev).
-constexpr std::initializer_list<int> kBaudsOrKeep = {0, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
+constexpr auto kBaudsOrKeep = [] {
+  std::array<int, kSupportedBauds.size() + 1> a{};  // a[0] = 0
+  std::copy(kSupportedBauds.begin(), kSupportedBauds.end(), a.begin() + 1);
+  return a;
+}();
 }  // namespace
 
 RobotConfig loadRobotConfig(const fs::path& file) {
@@ -31,7 +37,7 @@ RobotConfig loadRobotConfig(const fs::path& file) {
     c.rig = r.is_absolute() ? r : file.parent_path() / r;
   }
   c.gnss.device = k.text("gnss.device", c.gnss.device);
-  c.gnss.baud = k.oneOf("gnss.baud", c.gnss.baud, kBauds);
+  c.gnss.baud = k.oneOf("gnss.baud", c.gnss.baud, kSupportedBauds);
   c.gnss.rate_hz = k.number("gnss.rate_hz", c.gnss.rate_hz, 0.1, 100.0, "Hz");
   c.gnss.latency_ms = k.number("gnss.latency_ms", c.gnss.latency_ms, 0.0, 1000.0, "ms");
   c.imu.i2c = k.text("imu.i2c", c.imu.i2c);

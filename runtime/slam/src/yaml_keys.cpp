@@ -85,7 +85,7 @@ int YamlKeys::integer(const std::string& key, int def, int lo, int hi) {
   return v;
 }
 
-int YamlKeys::oneOf(const std::string& key, int def, std::initializer_list<int> allowed) {
+int YamlKeys::oneOf(const std::string& key, int def, std::span<const int> allowed) {
   const int v = integer(key, def, -1'000'000, 1'000'000);
   for (int a : allowed)
     if (a == v) return v;

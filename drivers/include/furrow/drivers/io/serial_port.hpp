@@ -3,6 +3,7 @@
 /// Linux serial transport: termios raw mode, non-blocking reads with poll(2), and automatic
 /// reconnection when the device disappears (a USB receiver unplugged, a tty hung up).
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <string>
@@ -11,8 +12,20 @@
 
 namespace furrow::drivers::io {
 
-/// The termios speed constant (speed_t: B4800 ... B921600) of a line speed [bit/s] from 4800 to
-/// 921600; throws furrow::InvalidInput "<who>: unsupported baud rate N" for any other.
+/// The line speeds [bit/s] the serial layer supports (those termios has a constant for),
+/// ascending: what `termiosSpeed` and `SerialPort` accept, and what configurations validate.
+inline constexpr std::array<int, 9> kSupportedBauds = {4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600};
+
+/// Whether `baud` [bit/s] is one of `kSupportedBauds`.
+constexpr bool isSupportedBaud(int baud) {
+  for (int b : kSupportedBauds)
+    if (b == baud) return true;
+  return false;
+}
+
+/// The termios speed constant (speed_t: B4800 ... B921600) of a line speed [bit/s] of
+/// `kSupportedBauds`; throws furrow::InvalidInput "<who>: unsupported baud rate N (supported:
+/// 4800, ..., 921600)" for any other.
 unsigned int termiosSpeed(int baud, const std::string& who = "serial");
 
 struct SerialConfig {

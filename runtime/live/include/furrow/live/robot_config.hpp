@@ -11,7 +11,7 @@
 /// | `mode` | tight | vi \| loose \| tight (`furrow-slam --mode`) |
 /// | `rig` | — | SLAM rig YAML, relative to this file (live mode; `--hil` uses the sequence's furrow.yaml) |
 /// | `gnss.device` | /dev/gnss0 | serial device of the receiver |
-/// | `gnss.baud` | 115200 | [bit/s] |
+/// | `gnss.baud` | 115200 | [bit/s] (one of `drivers::io::kSupportedBauds`: 4800 ... 921600) |
 /// | `gnss.rate_hz` | 5 | nominal epoch rate [Hz] (health) |
 /// | `gnss.latency_ms` | 50 | least delay from measurement to the first byte of an epoch [ms] |
 /// | `imu.i2c` | /dev/i2c-1 | I2C adapter of the MPU-9250 |
@@ -26,7 +26,7 @@
 /// | `camera.fps` | 15 | [Hz] |
 /// | `queue.imu`, `queue.gnss`, `queue.stereo` | 2000, 64, 4 | reader → SLAM queue capacities [items] (drop-oldest) |
 /// | `publish.nmea` | "" | "" none, "pty" a new pseudo-terminal (its slave path in OUT/nmea_pty), or a device / file path |
-/// | `publish.nmea_baud` | 0 | line speed when `publish.nmea` is a serial device [bit/s] (4800 ... 921600; 0: keep the device's) |
+/// | `publish.nmea_baud` | 0 | line speed when `publish.nmea` is a serial device [bit/s] (`drivers::io::kSupportedBauds`, or 0: keep the device's) |
 /// | `publish.nmea_talker` | GP | talker id of the sentences |
 /// | `publish.geoid_sep_m` | 0 | geoid separation written in GGA [m] |
 /// | `publish.udp_address` | 127.0.0.1 | JSON lines destination (numeric IPv4) |

@@ -11,6 +11,7 @@
 #include <map>
 #include <optional>
 #include <set>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -42,8 +43,11 @@ class YamlKeys {
   double number(const std::string& key, std::optional<double> def, double lo, double hi, const char* unit);
   /// An integer in [lo, hi]; `def` when absent.
   int integer(const std::string& key, int def, int lo, int hi);
-  /// An integer that must be one of `allowed`; `def` when absent.
-  int oneOf(const std::string& key, int def, std::initializer_list<int> allowed);
+  /// An integer that must be one of `allowed` (the message lists them); `def` when absent.
+  int oneOf(const std::string& key, int def, std::span<const int> allowed);
+  int oneOf(const std::string& key, int def, std::initializer_list<int> allowed) {
+    return oneOf(key, def, std::span<const int>(allowed.begin(), allowed.size()));
+  }
   /// true / false; `def` when absent.
   bool boolean(const std::string& key, bool def);
   /// A string; `def` when absent, "" for an empty value.
