@@ -99,6 +99,37 @@ TEST_CASE("serial: one list of supported baud rates, named in the error", "[seri
   }
 }
 
+TEST_CASE("serial: settings are read back after tcsetattr", "[serial]") {
+  Pty pty;
+  const int fd = ::open(pty.slave_path.c_str(), O_RDWR | O_NOCTTY | O_CLOEXEC);
+  REQUIRE(fd >= 0);
+  termios cooked{};
+  REQUIRE(tcgetattr(fd, &cooked) == 0);
+  CHECK(io::termiosMismatch(fd, cooked).empty());
+  // what a tty that ignored the settings would read back: the cooked mode, at another speed
+  termios raw = cooked;
+  cfmakeraw(&raw);
+  raw.c_cc[VMIN] = 0;
+  const speed_t other = cfgetospeed(&cooked) == B9600 ? B19200 : B9600;
+  cfsetispeed(&raw, other);
+  cfsetospeed(&raw, other);
+  const std::string m = io::termiosMismatch(fd, raw);
+  CHECK(m.find("the speed reads back as") != std::string::npos);
+  CHECK(m.find(other == B9600 ? ", not 9600 bit/s" : ", not 19200 bit/s") != std::string::npos);
+  CHECK(m.find("raw mode did not take") != std::string::npos);
+  CHECK(m.find("VMIN/VTIME did not take") != std::string::npos);
+  raw.c_cflag |= CSTOPB;
+  CHECK(io::termiosMismatch(fd, raw).find("8N1") != std::string::npos);
+  raw.c_cflag &= ~static_cast<tcflag_t>(CSTOPB);
+  REQUIRE(tcsetattr(fd, TCSANOW, &raw) == 0);
+  CHECK(io::termiosMismatch(fd, raw).empty());
+  ::close(fd);
+  const int not_tty = ::open("/dev/null", O_RDWR | O_CLOEXEC);
+  REQUIRE(not_tty >= 0);
+  CHECK(io::termiosMismatch(not_tty, raw).rfind("tcgetattr: ", 0) == 0);
+  ::close(not_tty);
+}
+
 TEST_CASE("serial: raw mode and poll timeout on a pty", "[serial]") {
   Pty pty;
   io::SerialConfig cfg;

@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <pty.h>
@@ -20,6 +21,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -28,6 +30,7 @@
 #include "furrow/drivers/gnss/stream_lexer.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/gnss/enu.hpp"
+#include "furrow/live/hil.hpp"
 #include "furrow/live/live_runtime.hpp"
 #include "furrow/live/robot_config.hpp"
 #include "slam_sequence.hpp"
@@ -462,4 +465,27 @@ TEST_CASE("furrow-run: NMEA published to a serial device is set raw at publish.n
   ::close(slave);
   ::close(master);
   fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run HIL: the pty player's descriptors are close-on-exec", "[live][hil]") {
+  // what children (furrow-run starts none, a program embedding it may) would inherit
+  const auto openFds = [] {
+    std::set<int> listed, fds;
+    for (const auto& e : fs::directory_iterator("/proc/self/fd")) listed.insert(std::stoi(e.path().filename().string()));
+    for (int fd : listed)
+      if (::fcntl(fd, F_GETFD) >= 0) fds.insert(fd);  // not the listing's own, closed again
+    return fds;
+  };
+  const std::set<int> before = openFds();
+  live::NmeaPtyPlayer player({}, live::HilClock{}, 0, 0);
+  REQUIRE(fs::exists(player.slavePath()));
+  int fresh = 0;
+  for (int fd : openFds()) {
+    if (before.count(fd)) continue;
+    const int flags = ::fcntl(fd, F_GETFD);
+    INFO("fd " << fd << " -> " << fs::read_symlink("/proc/self/fd/" + std::to_string(fd)));
+    CHECK((flags & FD_CLOEXEC) != 0);
+    ++fresh;
+  }
+  CHECK(fresh >= 1);  // the pty master
 }

@@ -43,6 +43,12 @@ static_assert([] {
     if (speedConstant(b) == B0) return false;
   return true;
 }(), "every rate of kSupportedBauds needs its termios constant in speedConstant");
+
+std::string speedName(speed_t sp) {
+  for (int b : kSupportedBauds)
+    if (speedConstant(b) == sp) return std::to_string(b) + " bit/s";
+  return "termios speed " + std::to_string(sp);
+}
 }  // namespace
 
 unsigned int termiosSpeed(int baud, const std::string& who) {
@@ -52,6 +58,29 @@ unsigned int termiosSpeed(int baud, const std::string& who) {
     throw InvalidInput(who + ": unsupported baud rate " + std::to_string(baud) + " (supported: " + list + ")");
   }
   return speedConstant(baud);
+}
+
+std::string termiosMismatch(int fd, const termios& wanted) {
+  termios got{};
+  if (tcgetattr(fd, &got) != 0) {
+    const int e = errno;
+    return std::string("tcgetattr: ") + std::strerror(e);
+  }
+  // what cfmakeraw clears, and the character format (8N1)
+  constexpr tcflag_t kIflag = IGNBRK | BRKINT | PARMRK | ISTRIP | INLCR | IGNCR | ICRNL | IXON;
+  constexpr tcflag_t kOflag = OPOST;
+  constexpr tcflag_t kLflag = ECHO | ECHONL | ICANON | ISIG | IEXTEN;
+  constexpr tcflag_t kCflag = CSIZE | PARENB | CSTOPB;
+  std::string what;
+  const auto add = [&](const std::string& w) { what += (what.empty() ? "" : "; ") + w; };
+  if (cfgetospeed(&got) != cfgetospeed(&wanted) || cfgetispeed(&got) != cfgetispeed(&wanted))
+    add("the speed reads back as " + speedName(cfgetospeed(&got)) + ", not " + speedName(cfgetospeed(&wanted)));
+  if ((got.c_iflag & kIflag) != (wanted.c_iflag & kIflag) || (got.c_oflag & kOflag) != (wanted.c_oflag & kOflag) ||
+      (got.c_lflag & kLflag) != (wanted.c_lflag & kLflag))
+    add("raw mode did not take");
+  if ((got.c_cflag & kCflag) != (wanted.c_cflag & kCflag)) add("the character format (8N1) did not take");
+  if (got.c_cc[VMIN] != wanted.c_cc[VMIN] || got.c_cc[VTIME] != wanted.c_cc[VTIME]) add("VMIN/VTIME did not take");
+  return what;
 }
 
 SerialPort::SerialPort(SerialConfig cfg) : SerialPort(std::move(cfg), Later{}) {
@@ -104,6 +133,12 @@ bool SerialPort::tryOpen() {
   cfsetospeed(&tio, sp);
   if (tcsetattr(fd, TCSANOW, &tio) != 0) {
     last_error_ = std::string("tcsetattr: ") + std::strerror(errno);
+    ::close(fd);
+    ++stats_.failed_opens;
+    return false;
+  }
+  if (std::string m = termiosMismatch(fd, tio); !m.empty()) {
+    last_error_ = "tcsetattr did not take: " + m;
     ::close(fd);
     ++stats_.failed_opens;
     return false;

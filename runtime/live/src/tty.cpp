@@ -1,7 +1,7 @@
 #include "tty.hpp"
 
 #include <fcntl.h>
-#include <pty.h>
+#include <stdlib.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -32,6 +32,9 @@ void setRawTty(int fd, const std::string& device, int baud) {
     if (cfsetispeed(&t, sp) != 0 || cfsetospeed(&t, sp) != 0) throw Error(sysError(device, "cfsetspeed"));
   }
   if (tcsetattr(fd, TCSANOW, &t) != 0) throw Error(sysError(device, "tcsetattr"));
+  // tcsetattr succeeds when any one change took: check that the speed and raw mode did
+  if (const std::string m = drivers::io::termiosMismatch(fd, t); !m.empty())
+    throw Error(device + ": tcsetattr did not take: " + m);
 }
 
 void setNonBlocking(int fd, const std::string& device) {
@@ -41,16 +44,24 @@ void setNonBlocking(int fd, const std::string& device) {
 }
 
 RawPty openRawPty() {
+  // posix_openpt and open rather than openpty: both sides close-on-exec from the start (glibc
+  // passes the flags through to open), so no child started meanwhile inherits them
   RawPty p;
+  p.master_fd = posix_openpt(O_RDWR | O_NOCTTY | O_CLOEXEC);
+  if (p.master_fd < 0) throw Error(sysError("pty", "posix_openpt"));
   int slave = -1;
-  char name[256] = {};
-  if (openpty(&p.master_fd, &slave, name, nullptr, nullptr) != 0) throw Error(sysError("pty", "openpty"));
-  p.slave_path = name;
   try {
+    char name[256] = {};
+    if (grantpt(p.master_fd) != 0) throw Error(sysError("pty", "grantpt"));
+    if (unlockpt(p.master_fd) != 0) throw Error(sysError("pty", "unlockpt"));
+    if (ptsname_r(p.master_fd, name, sizeof name) != 0) throw Error(sysError("pty", "ptsname_r"));
+    p.slave_path = name;
+    slave = ::open(name, O_RDWR | O_NOCTTY | O_CLOEXEC);
+    if (slave < 0) throw Error(sysError(p.slave_path, "open"));
     setRawTty(slave, p.slave_path, 0);
     setNonBlocking(p.master_fd, p.slave_path + " (master)");
   } catch (...) {
-    ::close(slave);
+    if (slave >= 0) ::close(slave);
     ::close(p.master_fd);
     throw;
   }

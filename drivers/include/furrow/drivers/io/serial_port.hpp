@@ -10,6 +10,8 @@
 
 #include "furrow/drivers/io/byte_stream.hpp"
 
+struct termios;  // <termios.h>
+
 namespace furrow::drivers::io {
 
 /// The line speeds [bit/s] the serial layer supports (those termios has a constant for),
@@ -27,6 +29,12 @@ constexpr bool isSupportedBaud(int baud) {
 /// `kSupportedBauds`; throws furrow::InvalidInput "<who>: unsupported baud rate N (supported:
 /// 4800, ..., 921600)" for any other.
 unsigned int termiosSpeed(int baud, const std::string& who = "serial");
+
+/// Reads the settings of the terminal `fd` back (tcgetattr) after a tcsetattr of `wanted`, and
+/// returns what did not take ("" when everything did): POSIX lets tcsetattr succeed when any one
+/// of the changes took. Compared: the input and output speeds, the flags cfmakeraw clears (raw
+/// mode), the character size, parity and stop bits, VMIN and VTIME.
+std::string termiosMismatch(int fd, const ::termios& wanted);
 
 struct SerialConfig {
   std::string device;               ///< e.g. /dev/ttyACM0 or a udev /dev/serial/by-id link
