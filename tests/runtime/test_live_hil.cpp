@@ -102,6 +102,38 @@ live::RunOptions shortHilRun(const fs::path& seq, const fs::path& out, double du
   return o;
 }
 
+/// The health lines of a health.jsonl, in order.
+std::vector<std::string> healthLines(const std::string& jsonl) {
+  std::vector<std::string> out;
+  std::istringstream in(jsonl);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("{\"type\":\"health\"", 0) == 0) out.push_back(line);
+  return out;
+}
+
+/// One number of a sensor's entry of a health line ("stereo", "rate_hz"); NaN when absent.
+double sensorField(const std::string& line, const std::string& sensor, const std::string& field) {
+  const std::size_t at = line.find("\"" + sensor + "\":{");
+  if (at == std::string::npos) return NAN;
+  const std::size_t f = line.find("\"" + field + "\":", at);
+  if (f == std::string::npos || f > line.find('}', at)) return NAN;
+  return std::stod(line.substr(f + field.size() + 3));
+}
+
+/// The camera (15 Hz) as the health lines see it: counted as its pairs arrived, so no line
+/// shows a burst of pairs the SLAM thread took late (nor the shutdown drain, in the last line),
+/// and the last line's total is every pair the camera reader queued.
+void checkStereoHealth(const std::string& health_jsonl, const live::RunReport& r) {
+  const std::vector<std::string> lines = healthLines(health_jsonl);
+  REQUIRE(lines.size() >= 2);
+  for (const std::string& l : lines) {
+    INFO(l);
+    CHECK(sensorField(l, "stereo", "rate_hz") <= 30.0);  // 2 × 15 Hz: the most a late camera read can bunch
+  }
+  CHECK(sensorField(lines.back(), "stereo", "total") == static_cast<double>(r.stereo_queue.pushed));
+}
+
 }  // namespace
 
 TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, NMEA and UDP out", "[live][hil]") {
@@ -271,6 +303,7 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   const std::size_t last = health.rfind('\n', health.size() - 2);
   CHECK(health.substr(last + 1).rfind("{\"event\":\"summary\"", 0) == 0);
   CHECK(health.find("\"mode\":\"gnss_stereo_inertial\"") != std::string::npos);
+  checkStereoHealth(health, r);
 
   // ---- accuracy: the live trajectory (stamps mapped back to the sequence's time) against the
   // ground truth, next to the deterministic offline run of the same SLAM on the same sequence
@@ -387,6 +420,12 @@ TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the S
     CHECK(r.gnss_epochs >= 8);
     CHECK(r.stereo_frames >= 20);
     checkEverythingFedOrCounted(r);
+    const std::string health = readFile(out / "health.jsonl");
+    checkStereoHealth(health, r);
+    // the last line's period ends when the readers stopped, mid-sequence: the camera was running
+    const std::vector<std::string> lines = healthLines(health);
+    INFO(lines.back());
+    CHECK(sensorField(lines.back(), "stereo", "rate_hz") >= 5.0);
   }
   SECTION("a dead IMU: the pairs waiting for IMU data at the end are counted, not lost") {
     fs::remove_all(out);

@@ -175,18 +175,25 @@ std::string queueJson(const QueueStats& s) {
          std::to_string(s.capacity) + "}";
 }
 
-/// Events counted over a health period.
+/// A reader's arrival rate over the health periods, from its queue's `pushed` counter: items
+/// count when the reader queued them, not when the SLAM thread took them, so that a backlog
+/// taken late (after a long SLAM step, or by the drain at shutdown) is no burst.
 struct RateMeter {
-  std::uint64_t total = 0, at_last = 0;
-  TimeNs last_event_ns = 0;
-  void add(TimeNs now) {
-    ++total;
-    last_event_ns = now;
-  }
-  double rate(double period_s) {
-    const double r = period_s > 0 ? static_cast<double>(total - at_last) / period_s : 0.0;
-    at_last = total;
-    return r;
+  std::uint64_t at_last = 0, at_prev = 0;  // `pushed` at the last two period ends
+  TimeNs t_last = 0, t_prev = 0;           // the last two period ends [ns]
+  TimeNs last_event_ns = 0;                // the last item's arrival, or when it was taken [ns]
+  explicit RateMeter(TimeNs start) : t_last(start), t_prev(start) {}
+  void add(TimeNs arrived_ns) { last_event_ns = arrived_ns; }
+  /// Items per second [Hz] over the period that ends at `t_ns` [ns] with `pushed` items queued
+  /// so far. A period shorter than `min_ns` [ns] (the last one, cut short by the shutdown) is
+  /// counted together with the one before it.
+  double rate(std::uint64_t pushed, TimeNs t_ns, TimeNs min_ns) {
+    const bool join = t_ns - t_last < min_ns && t_prev < t_last;
+    const std::uint64_t from = join ? at_prev : at_last;
+    const TimeNs t0 = join ? t_prev : t_last;
+    at_prev = at_last, t_prev = t_last;
+    at_last = pushed, t_last = t_ns;
+    return t_ns > t0 ? static_cast<double>(pushed - from) / (static_cast<double>(t_ns - t0) * 1e-9) : 0.0;
   }
   double silent(TimeNs now, TimeNs start) const {
     return static_cast<double>(now - (last_event_ns ? last_event_ns : start)) * 1e-9;
@@ -469,7 +476,7 @@ RunReport runLive(const RunOptions& o) {
   std::optional<LastFix> last_fix;
   TimeNs exposure_ns = 0;  // of the frame being tracked
   std::string last_tracking = "waiting_for_imu";
-  RateMeter imu_rate, gnss_rate, cam_rate;
+  RateMeter imu_rate(t_start), gnss_rate(t_start), cam_rate(t_start);
 
   slam.on_frame = [&](const slam::FramePose& f) {
     last_tracking = trackingName(f.tracking);
@@ -551,7 +558,6 @@ RunReport runLive(const RunOptions& o) {
   TimeNs last_imu_ns = std::numeric_limits<TimeNs>::min();
   const TimeNs health_period_ns = static_cast<TimeNs>(rc.publish.health_period_s * 1e9);
   TimeNs next_health = t_start + health_period_ns;
-  TimeNs last_health = t_start;
   constexpr TimeNs kImuWaitNs = 500'000'000;  // a frame not covered by IMU data after this is dropped
   std::uint64_t frames_dropped_stale = 0;
 
@@ -582,7 +588,7 @@ RunReport runLive(const RunOptions& o) {
   };
   // A stereo pair from the queue waits in `pending` until the IMU data covers its time.
   auto takeStereo = [&](StereoItem&& st) {
-    cam_rate.add(monotonicNowNs());
+    cam_rate.add(st.delivered_ns);
     pending.push_back(std::move(st));
     if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
       // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
@@ -612,18 +618,18 @@ RunReport runLive(const RunOptions& o) {
     }
   };
 
-  auto healthLine = [&](TimeNs now) {
-    const double period_s = static_cast<double>(now - last_health) * 1e-9;
-    last_health = now;
+  // `arrivals_until` [ns]: the end of the period of the rates (the readers' stop at shutdown)
+  auto healthLine = [&](TimeNs now, TimeNs arrivals_until) {
     HealthSnapshot h;
     h.t_ns = now;
     const QueueStats qi = imu_q.stats(), qg = gnss_q.stats(), qs = stereo_q.stats();
-    h.sensors.push_back({"imu", imu_rate.rate(period_s), imu_rate.total, qi.dropped, qi.high_water, qi.capacity,
-                         imu_rate.silent(now, t_start)});
-    h.sensors.push_back({"gnss", gnss_rate.rate(period_s), gnss_rate.total, qg.dropped, qg.high_water, qg.capacity,
-                         gnss_rate.silent(now, t_start)});
-    h.sensors.push_back({"stereo", cam_rate.rate(period_s), cam_rate.total, qs.dropped + frames_dropped_stale,
-                         qs.high_water, qs.capacity, cam_rate.silent(now, t_start)});
+    const TimeNs min_ns = health_period_ns / 2;
+    h.sensors.push_back({"imu", imu_rate.rate(qi.pushed, arrivals_until, min_ns), qi.pushed, qi.dropped,
+                         qi.high_water, qi.capacity, imu_rate.silent(now, t_start)});
+    h.sensors.push_back({"gnss", gnss_rate.rate(qg.pushed, arrivals_until, min_ns), qg.pushed, qg.dropped,
+                         qg.high_water, qg.capacity, gnss_rate.silent(now, t_start)});
+    h.sensors.push_back({"stereo", cam_rate.rate(qs.pushed, arrivals_until, min_ns), qs.pushed,
+                         qs.dropped + frames_dropped_stale, qs.high_water, qs.capacity, cam_rate.silent(now, t_start)});
     const bool imu_silent = h.sensors[0].silent_s > 0.5;
     const bool gnss_silent = h.sensors[1].silent_s > 3.0 / std::max(rc.gnss.rate_hz, 0.1) + 1.0;
     const bool cam_silent = h.sensors[2].silent_s > 1.0;
@@ -671,7 +677,7 @@ RunReport runLive(const RunOptions& o) {
     feedPending(/*final=*/false);
     const TimeNs now = monotonicNowNs();
     if (now >= next_health) {
-      healthLine(now);
+      healthLine(now, now);
       next_health += health_period_ns;
       if (next_health < now) next_health = now + health_period_ns;
     }
@@ -682,6 +688,7 @@ RunReport runLive(const RunOptions& o) {
   // queued goes through the same feed code as in the loop (IMU first, so that it covers the
   // pending stereo pairs it can), then the SLAM finishes and the outputs are flushed.
   joiner();
+  const TimeNs readers_stopped_ns = monotonicNowNs();
   imu_q.close();
   gnss_q.close();
   stereo_q.close();
@@ -693,7 +700,7 @@ RunReport runLive(const RunOptions& o) {
     feedPending(/*final=*/true);
   }
   slam.finish();
-  healthLine(monotonicNowNs());
+  healthLine(monotonicNowNs(), readers_stopped_ns);
   report.imu_queue = imu_q.stats();
   report.gnss_queue = gnss_q.stats();
   report.stereo_queue = stereo_q.stats();

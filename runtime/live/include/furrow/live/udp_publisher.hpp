@@ -75,8 +75,11 @@ class LatencyWindow {
 /// Per-sensor counters of one health period.
 struct SensorHealth {
   std::string name;           ///< imu, gnss, stereo
-  double rate_hz = 0.0;       ///< events delivered to the SLAM per second over the period [Hz]
-  std::uint64_t total = 0;    ///< events delivered since the start
+  /// Events the reader queued per second over the period, counted as they arrived (not when
+  /// the SLAM took them); the last line's period ends when the readers stopped, together with
+  /// the one before when shorter than half a health period [Hz]
+  double rate_hz = 0.0;
+  std::uint64_t total = 0;    ///< events the reader queued since the start (the queue's `pushed`)
   std::uint64_t dropped = 0;  ///< queue drops since the start
   std::size_t queue_high_water = 0;  ///< most items queued at once [items]
   std::size_t queue_capacity = 0;    ///< [items]
