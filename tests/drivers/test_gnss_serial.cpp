@@ -80,6 +80,56 @@ TEST_CASE("serial: clear errors for a missing device and a bad baud rate", "[ser
   CHECK_THROWS_AS(io::SerialPort(cfg), furrow::Error);
 }
 
+TEST_CASE("serial: one list of supported baud rates, named in the error", "[serial]") {
+  CHECK(io::kSupportedBauds.front() == 4800);
+  CHECK(io::kSupportedBauds.back() == 921600);
+  for (int b : io::kSupportedBauds) {
+    CHECK(io::isSupportedBaud(b));
+    CHECK_NOTHROW(io::termiosSpeed(b));
+  }
+  CHECK(io::termiosSpeed(9600) == B9600);
+  CHECK(io::termiosSpeed(921600) == B921600);
+  for (int b : {0, -9600, 1200, 12345, 1000000}) CHECK_FALSE(io::isSupportedBaud(b));
+  try {
+    io::termiosSpeed(12345, "gnss");
+    FAIL("12345 bit/s accepted");
+  } catch (const furrow::InvalidInput& e) {
+    CHECK(std::string(e.what()) ==
+          "gnss: unsupported baud rate 12345 (supported: 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)");
+  }
+}
+
+TEST_CASE("serial: settings are read back after tcsetattr", "[serial]") {
+  Pty pty;
+  const int fd = ::open(pty.slave_path.c_str(), O_RDWR | O_NOCTTY | O_CLOEXEC);
+  REQUIRE(fd >= 0);
+  termios cooked{};
+  REQUIRE(tcgetattr(fd, &cooked) == 0);
+  CHECK(io::termiosMismatch(fd, cooked).empty());
+  // what a tty that ignored the settings would read back: the cooked mode, at another speed
+  termios raw = cooked;
+  cfmakeraw(&raw);
+  raw.c_cc[VMIN] = 0;
+  const speed_t other = cfgetospeed(&cooked) == B9600 ? B19200 : B9600;
+  cfsetispeed(&raw, other);
+  cfsetospeed(&raw, other);
+  const std::string m = io::termiosMismatch(fd, raw);
+  CHECK(m.find("the speed reads back as") != std::string::npos);
+  CHECK(m.find(other == B9600 ? ", not 9600 bit/s" : ", not 19200 bit/s") != std::string::npos);
+  CHECK(m.find("raw mode did not take") != std::string::npos);
+  CHECK(m.find("VMIN/VTIME did not take") != std::string::npos);
+  raw.c_cflag |= CSTOPB;
+  CHECK(io::termiosMismatch(fd, raw).find("8N1") != std::string::npos);
+  raw.c_cflag &= ~static_cast<tcflag_t>(CSTOPB);
+  REQUIRE(tcsetattr(fd, TCSANOW, &raw) == 0);
+  CHECK(io::termiosMismatch(fd, raw).empty());
+  ::close(fd);
+  const int not_tty = ::open("/dev/null", O_RDWR | O_CLOEXEC);
+  REQUIRE(not_tty >= 0);
+  CHECK(io::termiosMismatch(not_tty, raw).rfind("tcgetattr: ", 0) == 0);
+  ::close(not_tty);
+}
+
 TEST_CASE("serial: raw mode and poll timeout on a pty", "[serial]") {
   Pty pty;
   io::SerialConfig cfg;

@@ -6,6 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <pty.h>
@@ -20,6 +21,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -28,6 +30,7 @@
 #include "furrow/drivers/gnss/stream_lexer.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/gnss/enu.hpp"
+#include "furrow/live/hil.hpp"
 #include "furrow/live/live_runtime.hpp"
 #include "furrow/live/robot_config.hpp"
 #include "slam_sequence.hpp"
@@ -97,6 +100,38 @@ live::RunOptions shortHilRun(const fs::path& seq, const fs::path& out, double du
   o.out = out;
   o.duration_s = duration_s;
   return o;
+}
+
+/// The health lines of a health.jsonl, in order.
+std::vector<std::string> healthLines(const std::string& jsonl) {
+  std::vector<std::string> out;
+  std::istringstream in(jsonl);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("{\"type\":\"health\"", 0) == 0) out.push_back(line);
+  return out;
+}
+
+/// One number of a sensor's entry of a health line ("stereo", "rate_hz"); NaN when absent.
+double sensorField(const std::string& line, const std::string& sensor, const std::string& field) {
+  const std::size_t at = line.find("\"" + sensor + "\":{");
+  if (at == std::string::npos) return NAN;
+  const std::size_t f = line.find("\"" + field + "\":", at);
+  if (f == std::string::npos || f > line.find('}', at)) return NAN;
+  return std::stod(line.substr(f + field.size() + 3));
+}
+
+/// The camera (15 Hz) as the health lines see it: counted as its pairs arrived, so no line
+/// shows a burst of pairs the SLAM thread took late (nor the shutdown drain, in the last line),
+/// and the last line's total is every pair the camera reader queued.
+void checkStereoHealth(const std::string& health_jsonl, const live::RunReport& r) {
+  const std::vector<std::string> lines = healthLines(health_jsonl);
+  REQUIRE(lines.size() >= 2);
+  for (const std::string& l : lines) {
+    INFO(l);
+    CHECK(sensorField(l, "stereo", "rate_hz") <= 30.0);  // 2 × 15 Hz: the most a late camera read can bunch
+  }
+  CHECK(sensorField(lines.back(), "stereo", "total") == static_cast<double>(r.stereo_queue.pushed));
 }
 
 }  // namespace
@@ -268,6 +303,7 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   const std::size_t last = health.rfind('\n', health.size() - 2);
   CHECK(health.substr(last + 1).rfind("{\"event\":\"summary\"", 0) == 0);
   CHECK(health.find("\"mode\":\"gnss_stereo_inertial\"") != std::string::npos);
+  checkStereoHealth(health, r);
 
   // ---- accuracy: the live trajectory (stamps mapped back to the sequence's time) against the
   // ground truth, next to the deterministic offline run of the same SLAM on the same sequence
@@ -384,6 +420,12 @@ TEST_CASE("furrow-run shutdown: what is queued when the run ends is fed to the S
     CHECK(r.gnss_epochs >= 8);
     CHECK(r.stereo_frames >= 20);
     checkEverythingFedOrCounted(r);
+    const std::string health = readFile(out / "health.jsonl");
+    checkStereoHealth(health, r);
+    // the last line's period ends when the readers stopped, mid-sequence: the camera was running
+    const std::vector<std::string> lines = healthLines(health);
+    INFO(lines.back());
+    CHECK(sensorField(lines.back(), "stereo", "rate_hz") >= 5.0);
   }
   SECTION("a dead IMU: the pairs waiting for IMU data at the end are counted, not lost") {
     fs::remove_all(out);
@@ -462,4 +504,27 @@ TEST_CASE("furrow-run: NMEA published to a serial device is set raw at publish.n
   ::close(slave);
   ::close(master);
   fs::remove_all(out);
+}
+
+TEST_CASE("furrow-run HIL: the pty player's descriptors are close-on-exec", "[live][hil]") {
+  // what children (furrow-run starts none, a program embedding it may) would inherit
+  const auto openFds = [] {
+    std::set<int> listed, fds;
+    for (const auto& e : fs::directory_iterator("/proc/self/fd")) listed.insert(std::stoi(e.path().filename().string()));
+    for (int fd : listed)
+      if (::fcntl(fd, F_GETFD) >= 0) fds.insert(fd);  // not the listing's own, closed again
+    return fds;
+  };
+  const std::set<int> before = openFds();
+  live::NmeaPtyPlayer player({}, live::HilClock{}, 0, 0);
+  REQUIRE(fs::exists(player.slavePath()));
+  int fresh = 0;
+  for (int fd : openFds()) {
+    if (before.count(fd)) continue;
+    const int flags = ::fcntl(fd, F_GETFD);
+    INFO("fd " << fd << " -> " << fs::read_symlink("/proc/self/fd/" + std::to_string(fd)));
+    CHECK((flags & FD_CLOEXEC) != 0);
+    ++fresh;
+  }
+  CHECK(fresh >= 1);  // the pty master
 }
