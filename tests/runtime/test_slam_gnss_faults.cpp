@@ -93,6 +93,26 @@ gnss::Fix shifted(gnss::Fix f, const Vec3<double>& d_enu) {
   return f;
 }
 
+/// Five fixes 300 m east, from 1 s after the alignment; `jumped` counts them.
+FixFilter jumpAfterAlignment(int& jumped) {
+  return [&jumped](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+    if (aligned && in.t_ns > *aligned + 1'000'000'000 && jumped < 5) {
+      ++jumped;
+      return std::vector<gnss::Fix>{shifted(in, Vec3<double>(300.0, 0.0, 0.0))};
+    }
+    return std::vector<gnss::Fix>{in};
+  };
+}
+
+/// Tight run of the sequence with the jump of jumpAfterAlignment, the rig changed by `tweak`.
+FaultRun tightWithJump(const RigTweak& tweak) {
+  int jumped = 0;
+  FaultRun f = runWith(slam::FusionMode::kTight, jumpAfterAlignment(jumped), std::numeric_limits<TimeNs>::max(), tweak);
+  REQUIRE(jumped == 5);
+  REQUIRE(f.run.geo.has_value());
+  return f;
+}
+
 /// Largest distance between the positions of two runs at the same stamps [m] (both in the same
 /// W: the runs are identical until the fault).
 double maxDeviation(const std::vector<slam::FramePose>& a, const std::vector<slam::FramePose>& b) {
@@ -183,13 +203,7 @@ TEST_CASE("GNSS faults: a fix stamped far from any frame is left unattached and 
 
 TEST_CASE("GNSS faults: a 300 m jump of a few fixes is gated and does not move the map", "[slam][gnss][bad-input]") {
   int jumped = 0;
-  const FaultRun f = runWith(slam::FusionMode::kTight, [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
-    if (aligned && in.t_ns > *aligned + 1'000'000'000 && jumped < 5) {
-      ++jumped;
-      return std::vector<gnss::Fix>{shifted(in, Vec3<double>(300.0, 0.0, 0.0))};
-    }
-    return std::vector<gnss::Fix>{in};
-  });
+  const FaultRun f = runWith(slam::FusionMode::kTight, jumpAfterAlignment(jumped));
   REQUIRE(jumped == 5);
   const Run& clean = cleanTightRun().run;
   CHECK(f.run.stats.gnss_rejected == 0);  // a plausible fix at the door
@@ -207,19 +221,7 @@ TEST_CASE("GNSS faults: a 300 m jump of a few fixes is gated and does not move t
 
 TEST_CASE("GNSS faults: R_A0W refitted on all pairs (GNSS.realign_growth) through a 300 m jump",
           "[slam][gnss][bad-input][realign]") {
-  int jumped = 0;
-  const FaultRun f = runWith(
-      slam::FusionMode::kTight,
-      [&](const gnss::Fix& in, std::optional<TimeNs> aligned) {
-        if (aligned && in.t_ns > *aligned + 1'000'000'000 && jumped < 5) {
-          ++jumped;
-          return std::vector<gnss::Fix>{shifted(in, Vec3<double>(300.0, 0.0, 0.0))};
-        }
-        return std::vector<gnss::Fix>{in};
-      },
-      std::numeric_limits<TimeNs>::max(), [](slam::RigConfig& rig) { rig.gnss_realign_growth = 1.1; });
-  REQUIRE(jumped == 5);
-  REQUIRE(f.run.geo.has_value());
+  const FaultRun f = tightWithJump([](slam::RigConfig& rig) { rig.gnss_realign_growth = 1.1; });
   const Run& clean = cleanTightRun().run;
   // Refitted (not held as in the fault-free run), without the jumped fixes bending the fit: the
   // geo-reference moves by centimetres, where 5 of about 60 pairs 300 m off would move it metres.
@@ -228,6 +230,23 @@ TEST_CASE("GNSS faults: R_A0W refitted on all pairs (GNSS.realign_growth) throug
   CHECK(d > 1e-6);
   CHECK(d < 0.5);
   checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: anchors under the GNSS information filter (GNSS.anchor_prior: filter), a 300 m jump",
+          "[slam][gnss][bad-input][anchor-filter]") {
+  const RigTweak filter = [](slam::RigConfig& rig) { rig.gnss_anchor_prior = slam::GnssAnchorPrior::kFilter; };
+  const FaultRun clean = runWith(slam::FusionMode::kTight, {}, std::numeric_limits<TimeNs>::max(), filter);
+  const FaultRun f = tightWithJump(filter);
+  // The filter changes the local BAs after the alignment (another run than the default's) ...
+  CHECK(maxDeviation(clean.run.traj, cleanTightRun().run.traj) > 1e-9);
+  // ... and the jumped fixes are gated: neither absorbed into the filter nor moving the map.
+  const double dev = maxDeviation(f.run.traj, clean.run.traj);
+  INFO("largest deviation from the filter's fault-free run " << dev << " m");
+  CHECK(dev < 0.15);
+  CHECK(f.run.stats.gnss_gated >= 5);
+  CHECK(f.run.stats.resets == 0);
+  CHECK(allFinite(f.run.traj));
+  CHECK(f.run.traj.size() == clean.run.traj.size());
 }
 
 TEST_CASE("GNSS faults: fixes only before the IMU initialisation are never attached", "[slam][gnss][bad-input]") {

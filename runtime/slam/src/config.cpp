@@ -132,9 +132,11 @@ RigConfig loadRigConfig(const fs::path& file) {
     k.failKey("GNSS.realign_growth", "cannot be combined with GNSS.bias_state: 1 (a refit moves the origin the bias state estimates against)");
 
   {
-    const std::string a = k.text("GNSS.anchor_prior", "filter");
-    if (a != "filter" && a != "fixed") k.failKey("GNSS.anchor_prior", "expected filter or fixed, got '" + a + "'");
-    cfg.gnss_anchor_filter = a == "filter";
+    const std::string a = k.text("GNSS.anchor_prior", "fixed");
+    if (a == "held") cfg.gnss_anchor_prior = GnssAnchorPrior::kHeld;
+    else if (a == "fixed") cfg.gnss_anchor_prior = GnssAnchorPrior::kFixedSigma;
+    else if (a == "filter") cfg.gnss_anchor_prior = GnssAnchorPrior::kFilter;
+    else k.failKey("GNSS.anchor_prior", "expected held, fixed or filter, got '" + a + "'");
   }
   cfg.gnss_drift_h_m = k.number("GNSS.drift_h_m_per_sqrt_s", cfg.gnss_drift_h_m, 1e-6, 10.0, "m/sqrt(s)");
   cfg.gnss_drift_v_m = k.number("GNSS.drift_v_m_per_sqrt_s", cfg.gnss_drift_v_m, 1e-6, 10.0, "m/sqrt(s)");

@@ -290,7 +290,7 @@ void GnssFusion::finish(Map& map, solver::Problem<double>&) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (ba_map_ != map.id || maps_.empty()) return;
   MapState& s = maps_.back();
-  if (opt_.anchor_filter && s.aligned && ba_first_free_ > s.absorbed_below) absorb(map, ba_first_free_);
+  if (opt_.anchor_prior == GnssAnchorPrior::kFilter && s.aligned && ba_first_free_ > s.absorbed_below) absorb(map, ba_first_free_);
   if (opt_.bias_state && bias_block_ >= 0 && ba_bias_.allFinite()) {
     s.bias = ba_bias_;
     s.bias_t_ns = ba_t_ns_;
@@ -334,7 +334,7 @@ void GnssFusion::absorb(const Map& m, int below) {
 
 std::optional<Mat6<double>> GnssFusion::anchorCovariance(const Map& map, int ref_kf) {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (!opt_.anchor_filter || maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return std::nullopt;
+  if (opt_.anchor_prior != GnssAnchorPrior::kFilter || maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return std::nullopt;
   if (ref_kf < 0 || ref_kf >= static_cast<int>(map.kfs.size())) return std::nullopt;
   MapState& s = maps_.back();
   const KeyFrame& K = map.kfs[ref_kf];
@@ -361,7 +361,7 @@ std::optional<Mat6<double>> GnssFusion::anchorCovariance(const Map& map, int ref
 
 bool GnssFusion::observesDrift(const Map& map) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return ba_map_ == map.id && !items_.empty();
+  return opt_.anchor_prior != GnssAnchorPrior::kHeld && ba_map_ == map.id && !items_.empty();
 }
 
 std::optional<GnssFusion::GeoFrame> GnssFusion::geoFrame(int map_id) const {

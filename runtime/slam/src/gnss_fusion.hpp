@@ -41,9 +41,9 @@ struct GnssOptions {
   bool bias_state = false;            // estimate a random-walk GNSS bias in A0
   double bias_walk_h_mps = 0.002, bias_walk_v_mps = 0.01;  // bias diffusion [m/√s]
   double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
-  // The anchors' prior (see anchorCovariance): a GNSS information filter on one rigid
-  // correction of the anchor keyframes, or (false) a fixed σ per anchor (Tuning::anchor_sigma_*).
-  bool anchor_filter = true;
+  // The anchors of a local BA: held fixed (the paper), a fixed σ each (Tuning::anchor_sigma_*),
+  // or one rigid correction under a GNSS information filter (anchorCovariance).
+  GnssAnchorPrior anchor_prior = GnssAnchorPrior::kFixedSigma;
   // Drift of the stereo-inertial map that filter assumes, as random walks of the correction:
   // horizontal, vertical [m/√s], yaw, roll/pitch [rad/√s].
   double drift_h_m = 0.01, drift_v_m = 0.003, drift_yaw_rad = 2e-4, drift_tilt_rad = 2e-5;

@@ -72,7 +72,7 @@ struct System::Impl {
       go.alignment.max_yaw_std_deg = rig.gnss_align_max_yaw_std_deg;
       go.bias_state = rig.gnss_bias_state;
       go.realign_growth = rig.gnss_realign_growth;
-      go.anchor_filter = rig.gnss_anchor_filter;
+      go.anchor_prior = rig.gnss_anchor_prior;
       go.drift_h_m = rig.gnss_drift_h_m;
       go.drift_v_m = rig.gnss_drift_v_m;
       go.drift_yaw_rad = rig.gnss_drift_yaw_rad;
