@@ -87,3 +87,52 @@ TEST_CASE("bad input: out-of-order frames, NaN IMU samples, blank frames and an 
   INFO("resets " << r.stats.resets);
   CHECK(ate(r.traj) < 0.03 * dist);
 }
+
+TEST_CASE("after a loss longer than the IMU-only bridge a new map starts and tracks", "[slam][reset]") {
+  // Lens covered for 5.5 s while the accelerometer is off by 0.4 m/s² (as after a wrong bias
+  // estimate): tracking is lost, the IMU bridges for imu_only_max_s, then a new map starts at the
+  // first textured pair from the IMU-predicted state, whose velocity is off by about 2 m/s.
+  constexpr double kCoverFrom_s = 6.0, kCoverTo_s = 11.5, kAccelOffset_mps2 = 0.4;
+  const Run r = run(slam::FusionMode::kVi, [&](slam::System& sys, const slam::SensorEvent& e) {
+    if (const auto* im = std::get_if<imu::ImuSampled>(&e)) {
+      imu::ImuSampled s = *im;
+      const double t_s = secondsIn(s.t_ns);
+      if (t_s > kCoverFrom_s && t_s < kCoverTo_s) s.accel.x() += kAccelOffset_mps2;
+      sys.addImu(s);
+    } else if (const auto* st = std::get_if<slam::StereoImages>(&e)) {
+      slam::StereoImages im = *st;
+      const double t_s = secondsIn(im.t_ns);
+      if (t_s > kCoverFrom_s && t_s < kCoverTo_s) {
+        im.left = cv::Mat(im.left.size(), CV_8UC1, cv::Scalar(0));
+        im.right = cv::Mat(im.right.size(), CV_8UC1, cv::Scalar(0));
+      }
+      sys.addStereo(im);
+    } else {
+      sys.add(e);
+    }
+  });
+  CHECK(allFinite(r.traj));
+  REQUIRE(r.stats.resets == 1);  // one new map, and no reset of the new map
+  REQUIRE_FALSE(r.traj.empty());
+  const int last_map = r.traj.back().map_id;
+  std::vector<slam::FramePose> seg;
+  int keyframes = 0;
+  for (const auto& p : r.traj)
+    if (p.map_id == last_map) {
+      seg.push_back(p);
+      keyframes += p.keyframe;
+    }
+  REQUIRE(seg.size() > 100);  // about 8.5 s at 15 Hz
+  CHECK(secondsIn(seg.front().t_ns) < kCoverTo_s + 0.5);
+  int ok = 0;
+  for (const auto& p : seg) ok += p.tracking == slam::TrackingState::kOk;
+  INFO("new map: " << seg.size() << " poses, " << ok << " tracked, " << keyframes << " keyframes");
+  CHECK(ok == static_cast<int>(seg.size()));
+  CHECK(keyframes >= 10);
+  // The new map's own trajectory, aligned on its own, is as good as a first map's.
+  const double dist = pathLength(seg);
+  const double e = ate(seg);
+  INFO("new map ATE " << e << " m over " << dist << " m");
+  CHECK(dist > 2.0);
+  CHECK(e < 0.02 * dist);
+}

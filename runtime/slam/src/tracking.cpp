@@ -6,6 +6,7 @@
 #include <cstring>
 #include <future>
 #include <numeric>
+#include <utility>
 #include "furrow/residuals/bias_random_walk.hpp"
 #include "furrow/residuals/inertial.hpp"
 #include "furrow/residuals/priors.hpp"
@@ -335,13 +336,21 @@ void Tracker::startMap(FrameState& f, const std::vector<imu::ImuSampled>& recent
     auto m = std::make_unique<Map>();
     m->id = new_id = static_cast<int>(ctx_.maps.size());
     m->t_created_ns = f.t_ns;
-    m->imu_stage = keep_state ? std::min(prev_stage, 1) : 0;
+    // Every map initialises its IMU anew: after seconds of IMU-only prediction the velocity is
+    // unknown and the biases may be the reason tracking failed.
+    m->imu_stage = 0;
     ctx_.maps.push_back(std::move(m));
   }
   if (!keep_state) {
     f.state = NavStated();
     f.state.T_W_B = SE3d(gravityAlignedAttitude(recent_imu), Vec3<double>::Zero());
+  } else {
+    // Continue from the IMU-predicted pose and the biases, but not from the predicted velocity:
+    // integrated open loop since the loss it is far off (metres per second) and would throw the
+    // next frame's prediction out of the matching radius. The first frame measures it visually.
+    f.state.v_W.setZero();
   }
+  fresh_map_ = keep_state;
   f.state.t_ns = f.t_ns;
   std::fill(f.mp.begin(), f.mp.end(), -1);
   last_kf_ = -1;
@@ -419,7 +428,9 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     f.state.t_ns = f.t_ns;
     const NavStated predicted = f.state;
     const bool was_ok = state_ == TrackingState::kOk;
-    matched = matchByProjection(f, cands, was_ok ? tu.radius_first_px : tu.radius_lost_px, f.mp, dist);
+    // A new map's first frame predicts with an unknown velocity: the wide radius.
+    const bool fresh = std::exchange(fresh_map_, false);
+    matched = matchByProjection(f, cands, was_ok && !fresh ? tu.radius_first_px : tu.radius_lost_px, f.mp, dist);
     flow = medianFlow(f);
     // Standstill: no image motion (feature positions are integer at level 0, so this alone
     // cannot see a slow start), no rotation, and a specific force constant and equal to gravity.
@@ -459,6 +470,7 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
         startMap(f, recent_imu, true);
         state_ = TrackingState::kOk;
         keyframe = true;
+        inliers = ref_kf_points_;
       }
     }
     if (state_ == TrackingState::kOk && !keyframe) {

@@ -65,6 +65,7 @@ class Tracker {
   int ref_kf_points_ = 0;
   TrackingState state_ = TrackingState::kWaitingForImu;
   TimeNs lost_since_ns_ = 0;
+  bool fresh_map_ = false;  // the next frame is a new map's first after its keyframe
   std::int64_t frame_count_ = 0;
 };
 
