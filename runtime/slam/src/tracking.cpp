@@ -463,7 +463,10 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
       std::fill(f.mp.begin(), f.mp.end(), -1);
       if (was_ok) {
         lost_since_ns_ = f.t_ns;
-        ctx_.log_line(JsonLine("lost").add("t_ns", static_cast<std::int64_t>(f.t_ns)).add("inliers", inliers));
+        // The state tracking was lost with (a wrong bias or velocity shows here).
+        ctx_.log_line(JsonLine("lost").add("t_ns", static_cast<std::int64_t>(f.t_ns)).add("inliers", inliers)
+                          .add("speed_mps", last_.state.v_W.norm()).add("b_a_mps2", last_.state.b_a.norm())
+                          .add("b_g_radps", last_.state.b_g.norm()));
       }
       state_ = TrackingState::kImuOnly;
       if (seconds(f.t_ns - lost_since_ns_) > tu.imu_only_max_s && stereo >= 50) {
