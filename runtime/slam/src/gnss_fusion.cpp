@@ -185,7 +185,7 @@ void GnssFusion::tryAlign(const Map& m) {
   {
     // The anchor filter starts from the fit's own uncertainty: the pairs' centroid (where yaw
     // and position decorrelate) known to rms/√(3n) per axis, yaw to the fit's σ, tilt to the
-    // IMU's (2 mrad). Every pair so far is in the fit: absorption starts after them.
+    // IMU's (2 mrad). Every pair so far is in the fit: absorption starts after their keyframes.
     Vec3<double> c = Vec3<double>::Zero();
     for (const auto& p : in_W) c += p;
     c /= static_cast<double>(std::max<std::size_t>(1, in_W.size()));
@@ -196,7 +196,9 @@ void GnssFusion::tryAlign(const Map& m) {
     s.P_W = d.asDiagonal();
     s.p_ref_W = c;
     s.t_ref_ns = m.kfs.back().t_ns;
-    s.absorbed_below = static_cast<int>(m.kfs.size());
+    int newest = -1;
+    for (const auto& pk : s.attached) newest = std::max(newest, pk.first);
+    s.absorbed_below = newest + 1;
   }
   // The origin of A0 in W from the fit over all pairs, not the antenna pose at the first fix:
   // the paper's choice makes the first fix's own error (σ per axis) a bias of every residual.
@@ -302,7 +304,10 @@ void GnssFusion::absorb(const Map& m, int below) {
   // information on the rigid correction [ω; ρ] about p_ref (d p = ω × (p - p_ref) + ρ), so
   //   J = d r / d[ω; ρ] = -R_A0W [-[p - p_ref]×, I],   P⁻¹ += Σ w Jᵀ Σ_z⁻¹ J,
   // w the Huber weight at the residual (a fix beyond the gate adds nothing). Each fix is
-  // absorbed once, when its keyframe leaves the window: no information is counted twice.
+  // absorbed once, when its keyframe leaves the window, so the covariance counts it once.
+  // Known limitation: the filter keeps no mean of its own. The BA re-centres the prior at the
+  // anchors' estimate, which the window's fixes already pulled in the BAs before (each fix
+  // pulls in about `window` BAs): P bounds how far the anchors move per BA, not in total.
   MapState& s = maps_.back();
   Mat6<double> H = Mat6<double>::Zero();
   int n = 0;
@@ -341,22 +346,27 @@ std::optional<Mat6<double>> GnssFusion::anchorCovariance(const Map& map, int ref
   const SE3d& T = K.state.T_W_B;
   // Move the correction's reference to the anchor (ρ' = ρ + ω × (p_new - p_ref)), then add
   // the drift the map accumulated while the anchors advanced to it (random walks).
+  // Nothing is stored unless finite: a bad anchor pose must not poison the filter for good.
+  if (!T.translation().allFinite() || !T.so3().quaternion().coeffs().allFinite()) return std::nullopt;
   Mat6<double> A = Mat6<double>::Identity();
   A.bottomLeftCorner<3, 3>() = -SO3<double>::hat(T.translation() - s.p_ref_W);
-  s.P_W = A * s.P_W * A.transpose();
-  s.p_ref_W = T.translation();
+  Mat6<double> P = A * s.P_W * A.transpose();
   if (K.t_ns > s.t_ref_ns) {
-    const double dt = seconds(K.t_ns - s.t_ref_ns);
     Vec6<double> q;
     q << opt_.drift_tilt_rad, opt_.drift_tilt_rad, opt_.drift_yaw_rad, opt_.drift_h_m, opt_.drift_h_m, opt_.drift_v_m;
-    s.P_W += Mat6<double>((q.cwiseProduct(q) * dt).asDiagonal());
-    s.t_ref_ns = K.t_ns;
+    P += Mat6<double>((q.cwiseProduct(q) * seconds(K.t_ns - s.t_ref_ns)).asDiagonal());
   }
+  P = 0.5 * (P + P.transpose());
+  if (!P.allFinite()) return std::nullopt;
+  s.P_W = P;
+  s.p_ref_W = T.translation();
+  s.t_ref_ns = std::max(s.t_ref_ns, K.t_ns);
   // In the anchor's right perturbation (R Exp(δφ), t + R δt): δφ = Rᵀ ω, δt = Rᵀ ρ.
   Mat6<double> B = Mat6<double>::Zero();
   B.topLeftCorner<3, 3>() = T.so3().inverse().matrix();
   B.bottomRightCorner<3, 3>() = B.topLeftCorner<3, 3>();
-  return Mat6<double>(B * s.P_W * B.transpose());
+  const Mat6<double> S = B * P * B.transpose();
+  return Mat6<double>(0.5 * (S + S.transpose()));
 }
 
 bool GnssFusion::observesDrift(const Map& map) const {

@@ -298,7 +298,15 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     P.setFixed(b_bg[s], fixed);
     P.setFixed(b_ba[s], fixed);
   }
+  std::optional<Mat6<double>> anchor_sqrt_info;
   if (soft_anchors && anchor_cov) {
+    try {
+      anchor_sqrt_info = solver::Gaussian<double, 6>::fromCovariance(*anchor_cov).sqrtInformation();
+    } catch (const Error& e) {  // not positive definite: this BA falls back to the fixed-σ anchors
+      ctx_.log_line(JsonLine("anchor_prior_refused").add("map", map_id).add("kf", last).add("what", e.what()));
+    }
+  }
+  if (soft_anchors && anchor_sqrt_info) {
     // The anchors move together, as one rigid correction of the map's past (stiff relative
     // poses to the reference anchor) under the source's prior (a GNSS information filter).
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
@@ -308,8 +316,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free && static_cast<int>(s) != ref_anchor)
         P.addResidual(residuals::RelativePose<double>(T_ref_inv * slots[s].st.T_W_B), {b_pose[ref_anchor], b_pose[s]}, Lr);
-    P.addResidual(residuals::PosePrior<double>(slots[ref_anchor].st.T_W_B), {b_pose[ref_anchor]},
-                  solver::Gaussian<double, 6>::fromCovariance(*anchor_cov).sqrtInformation());
+    P.addResidual(residuals::PosePrior<double>(slots[ref_anchor].st.T_W_B), {b_pose[ref_anchor]}, *anchor_sqrt_info);
   } else if (soft_anchors) {
     // With the anchors fixed, the window could only follow the visual-inertial drift of the
     // past and the GNSS factors would have no leverage on it (measured on rosario_like_01,
