@@ -88,7 +88,7 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
   CHECK(slam::loadRigConfig(variant("regrow_def", "Camera.fps: 15", "Camera.fps: 15")).gnss_realign_growth == 0.0);
   {
     const auto def = slam::loadRigConfig(variant("anchor_def", "Camera.fps: 15", "Camera.fps: 15"));
-    CHECK(def.gnss_anchor_prior == slam::GnssAnchorPrior::kFixedSigma);
+    CHECK(def.gnss_anchor_prior == slam::GnssAnchorPrior::kFilter);
     const auto f = slam::loadRigConfig(variant("anchor_f", "Camera.fps: 15",
                                                "Camera.fps: 15\nGNSS.anchor_prior: filter\nGNSS.drift_v_m_per_sqrt_s: 0.02"));
     CHECK(f.gnss_anchor_prior == slam::GnssAnchorPrior::kFilter);
@@ -97,6 +97,8 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
   }
   CHECK(slam::loadRigConfig(variant("anchor_h", "Camera.fps: 15", "Camera.fps: 15\nGNSS.anchor_prior: held")).gnss_anchor_prior ==
         slam::GnssAnchorPrior::kHeld);
+  CHECK(slam::loadRigConfig(variant("anchor_x", "Camera.fps: 15", "Camera.fps: 15\nGNSS.anchor_prior: fixed")).gnss_anchor_prior ==
+        slam::GnssAnchorPrior::kFixedSigma);
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("anchor_bad", "Camera.fps: 15", "Camera.fps: 15\nGNSS.anchor_prior: rigid")),
                     Catch::Contains("GNSS.anchor_prior"));
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("drift_bad", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_yaw_rad_per_sqrt_s: -1")),

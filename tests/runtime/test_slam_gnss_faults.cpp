@@ -235,10 +235,14 @@ TEST_CASE("GNSS faults: R_A0W refitted on all pairs (GNSS.realign_growth) throug
 TEST_CASE("GNSS faults: anchors under the GNSS information filter (GNSS.anchor_prior: filter), a 300 m jump",
           "[slam][gnss][bad-input][anchor-filter]") {
   const RigTweak filter = [](slam::RigConfig& rig) { rig.gnss_anchor_prior = slam::GnssAnchorPrior::kFilter; };
+  const RigTweak fixed_sigma = [](slam::RigConfig& rig) { rig.gnss_anchor_prior = slam::GnssAnchorPrior::kFixedSigma; };
   const FaultRun clean = runWith(slam::FusionMode::kTight, {}, std::numeric_limits<TimeNs>::max(), filter);
+  const FaultRun clean_fixed = runWith(slam::FusionMode::kTight, {}, std::numeric_limits<TimeNs>::max(), fixed_sigma);
   const FaultRun f = tightWithJump(filter);
-  // The filter changes the local BAs after the alignment (another run than the default's) ...
-  CHECK(maxDeviation(clean.run.traj, cleanTightRun().run.traj) > 1e-9);
+  // The filter is the default, and it changes the local BAs after the alignment (another run
+  // than the fixed-σ anchors') ...
+  CHECK(maxDeviation(clean.run.traj, cleanTightRun().run.traj) == 0.0);
+  CHECK(maxDeviation(clean.run.traj, clean_fixed.run.traj) > 1e-9);
   // ... and the jumped fixes are gated: neither absorbed into the filter nor moving the map.
   const double dev = maxDeviation(f.run.traj, clean.run.traj);
   INFO("largest deviation from the filter's fault-free run " << dev << " m");

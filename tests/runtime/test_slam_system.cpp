@@ -4,8 +4,13 @@
 // samples, blank frames, IMU gaps).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <limits>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "slam_sequence.hpp"
 
@@ -135,4 +140,63 @@ TEST_CASE("after a loss longer than the IMU-only bridge a new map starts and tra
   INFO("new map ATE " << e << " m over " << dist << " m");
   CHECK(dist > 2.0);
   CHECK(e < 0.02 * dist);
+}
+
+namespace {
+/// The generator's biases [rad/s], [m/s²] at the sample nearest to `t_ns` (the EuRoC ground truth
+/// columns b_w_RS_S, b_a_RS_S of mav0/state_groundtruth_estimate0/data.csv).
+struct TrueBias {
+  std::vector<TimeNs> t_ns;
+  std::vector<Vec3<double>> b_g, b_a;
+  explicit TrueBias(const std::filesystem::path& csv) {
+    std::ifstream in(csv);
+    REQUIRE(in.good());
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      std::vector<double> v;
+      std::stringstream ss(line);
+      std::string cell;
+      TimeNs t = 0;
+      for (int c = 0; std::getline(ss, cell, ','); ++c) {
+        if (c == 0) t = std::stoll(cell);
+        else v.push_back(std::stod(cell));
+      }
+      REQUIRE(v.size() == 16);
+      t_ns.push_back(t);
+      b_g.emplace_back(v[10], v[11], v[12]);
+      b_a.emplace_back(v[13], v[14], v[15]);
+    }
+    REQUIRE(t_ns.size() > 100);
+  }
+  std::size_t at(TimeNs t) const {
+    const auto it = std::lower_bound(t_ns.begin(), t_ns.end(), t);
+    return std::min<std::size_t>(static_cast<std::size_t>(it - t_ns.begin()), t_ns.size() - 1);
+  }
+};
+}  // namespace
+
+TEST_CASE("the IMU initialisation estimates the gyro bias and keeps the accelerometer bias from trading off against tilt", "[slam][imu]") {
+  // One bias for the map under ORB-SLAM3's priors at each initialisation stage: the gyro bias
+  // and the vertical accelerometer bias are observed; the horizontal accelerometer bias,
+  // unobservable while the robot drives straight (it trades off against roll and pitch), stays
+  // near its zero prior instead of drifting with the tilt error.
+  const Run r = run(slam::FusionMode::kVi);
+  const TrueBias truth(sequence() / "mav0" / "state_groundtruth_estimate0" / "data.csv");
+  double worst_g = 0, worst_az = 0, worst_axy = 0;
+  int n = 0;
+  for (const auto& p : r.traj) {
+    if (secondsIn(p.t_ns) < 8.0 || p.tracking != slam::TrackingState::kOk) continue;
+    const std::size_t i = truth.at(p.t_ns);
+    worst_g = std::max(worst_g, (p.state.b_g - truth.b_g[i]).cwiseAbs().maxCoeff());
+    worst_az = std::max(worst_az, std::abs(p.state.b_a.z() - truth.b_a[i].z()));
+    worst_axy = std::max(worst_axy, p.state.b_a.head<2>().norm());
+    ++n;
+  }
+  INFO("frames " << n << ": |b_g error| ≤ " << worst_g << " rad/s, |b_a,z error| ≤ " << worst_az
+                 << " m/s², |b_a,xy| ≤ " << worst_axy << " m/s²");
+  REQUIRE(n > 150);
+  CHECK(worst_g < 1.5e-3);  // measured 5e-4; the generator's bias is up to 6e-3
+  CHECK(worst_az < 5e-3);   // measured 1.2e-3
+  CHECK(worst_axy < 0.01);  // measured 3e-4 (the generator's: 0.03)
 }

@@ -132,7 +132,7 @@ RigConfig loadRigConfig(const fs::path& file) {
     k.failKey("GNSS.realign_growth", "cannot be combined with GNSS.bias_state: 1 (a refit moves the origin the bias state estimates against)");
 
   {
-    const std::string a = k.text("GNSS.anchor_prior", "fixed");
+    const std::string a = k.text("GNSS.anchor_prior", "filter");
     if (a == "held") cfg.gnss_anchor_prior = GnssAnchorPrior::kHeld;
     else if (a == "fixed") cfg.gnss_anchor_prior = GnssAnchorPrior::kFixedSigma;
     else if (a == "filter") cfg.gnss_anchor_prior = GnssAnchorPrior::kFilter;

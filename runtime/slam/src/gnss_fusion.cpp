@@ -183,9 +183,12 @@ void GnssFusion::tryAlign(const Map& m) {
   s.aligned_pairs = s.attached.size();
   s.R_A0_W = a.T_W_A0.so3().inverse();
   {
-    // The anchor filter starts from the fit's own uncertainty: the pairs' centroid (where yaw
-    // and position decorrelate) known to rms/√(3n) per axis, yaw to the fit's σ, tilt to the
-    // IMU's (2 mrad). Every pair so far is in the fit: absorption starts after their keyframes.
+    // The anchor filter's correction is the map's drift after the fit, not the fit's own error:
+    // that error (the pairs' centroid known to rms/√(3n) per axis, yaw to the fit's σ, tilt to
+    // the IMU's 2 mrad) is rigid, harmless to the trajectory's shape, and stays in R_A0_W and
+    // the origin (reduced by refits). Let into the map, it bends the trajectory where the
+    // correction starts. So the filter starts at a fraction of it (filter_initial_sigma_scale).
+    // Every pair so far is in the fit: absorption starts after their keyframes.
     Vec3<double> c = Vec3<double>::Zero();
     for (const auto& p : in_W) c += p;
     c /= static_cast<double>(std::max<std::size_t>(1, in_W.size()));
@@ -193,6 +196,7 @@ void GnssFusion::tryAlign(const Map& m) {
     const double sy = std::max(1e-4, a.yaw_std_deg * std::numbers::pi / 180.0);
     Vec6<double> d;
     d << 4e-6, 4e-6, sy * sy, sp * sp, sp * sp, sp * sp;
+    d *= opt_.filter_initial_sigma_scale * opt_.filter_initial_sigma_scale;
     s.P_W = d.asDiagonal();
     s.p_ref_W = c;
     s.t_ref_ns = m.kfs.back().t_ns;
@@ -216,6 +220,7 @@ void GnssFusion::collect(const Map& map, const std::vector<int>& kfs) {
   rids_.clear();
   ba_map_ = -1;
   bias_block_ = -1;
+  ba_gate_open_ = false;
   if (maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return;
   const MapState& s = maps_.back();
   ba_map_ = map.id;
@@ -249,6 +254,7 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
                            std::max(1e-3, opt_.bias_walk_v_mps * std::sqrt(dt)));
     P.addResidual(residuals::Vec3Prior<double>(s.bias), {bias_block_}, Mat3<double>(sig.cwiseInverse().asDiagonal()));
   }
+  ba_gate_open_ = s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9);
   const int newest = win.kfs.empty() ? -1 : *std::max_element(win.kfs.begin(), win.kfs.end());
   bool newest_gated = false, newest_seen = false;
   for (const Item& it : items_) {
@@ -260,8 +266,7 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
 
     const bool is_newest = it.kf == newest;
     newest_seen |= is_newest;
-    const bool gate_open = s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9);
-    if (chi2 > opt_.gate_chi2 && !gate_open) {
+    if (chi2 > opt_.gate_chi2 && !ba_gate_open_) {
       ++stats_.gated;
       newest_gated |= is_newest;
       continue;
@@ -303,7 +308,8 @@ void GnssFusion::absorb(const Map& m, int below) {
   // The fixes of keyframes that left the window, linearised at the estimate they leave with:
   // information on the rigid correction [ω; ρ] about p_ref (d p = ω × (p - p_ref) + ρ), so
   //   J = d r / d[ω; ρ] = -R_A0W [-[p - p_ref]×, I],   P⁻¹ += Σ w Jᵀ Σ_z⁻¹ J,
-  // w the Huber weight at the residual (a fix beyond the gate adds nothing). Each fix is
+  // w the Huber weight at the residual (a fix beyond the gate adds nothing, unless the gate
+  // has reopened). Each fix is
   // absorbed once, when its keyframe leaves the window, so the covariance counts it once.
   // Known limitation: the filter keeps no mean of its own. The BA re-centres the prior at the
   // anchors' estimate, which the window's fixes already pulled in the BAs before (each fix
@@ -312,6 +318,8 @@ void GnssFusion::absorb(const Map& m, int below) {
   Mat6<double> H = Mat6<double>::Zero();
   int n = 0;
   below = std::min(below, static_cast<int>(m.kfs.size()));
+  // As in this BA's add(): once the gate has reopened (the estimate is the suspect), gated fixes count.
+  const bool gate_open = ba_gate_open_;
   for (int k = std::max(0, s.absorbed_below); k < below; ++k) {
     const KeyFrame& K = m.kfs[k];
     for (const GnssObservation& o : K.gnss) {
@@ -321,7 +329,7 @@ void GnssFusion::absorb(const Map& m, int below) {
       const Vec3<double> r = z - s.bias - s.R_A0_W * (p - s.p_W_A0);
       const auto ldlt = o.cov_m2.ldlt();
       const double chi2 = r.dot(ldlt.solve(r));
-      if (!std::isfinite(chi2) || chi2 > opt_.gate_chi2) continue;
+      if (!std::isfinite(chi2) || (chi2 > opt_.gate_chi2 && !gate_open)) continue;
       const double w = chi2 > opt_.huber_sigma * opt_.huber_sigma ? opt_.huber_sigma / std::sqrt(chi2) : 1.0;
       Mat<double, 3, 6> J;
       J.leftCols<3>() = s.R_A0_W.matrix() * SO3<double>::hat(p - s.p_ref_W);

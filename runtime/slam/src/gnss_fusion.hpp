@@ -43,10 +43,14 @@ struct GnssOptions {
   double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
   // The anchors of a local BA: held fixed (the paper), a fixed σ each (Tuning::anchor_sigma_*),
   // or one rigid correction under a GNSS information filter (anchorCovariance).
-  GnssAnchorPrior anchor_prior = GnssAnchorPrior::kFixedSigma;
+  GnssAnchorPrior anchor_prior = GnssAnchorPrior::kFilter;
   // Drift of the stereo-inertial map that filter assumes, as random walks of the correction:
   // horizontal, vertical [m/√s], yaw, roll/pitch [rad/√s].
   double drift_h_m = 0.01, drift_v_m = 0.003, drift_yaw_rad = 2e-4, drift_tilt_rad = 2e-5;
+  // The filter's initial σ as a fraction of the alignment fit's σ (gnss_fusion.cpp, tryAlign).
+  // Measured on the 20 s smoke sequence (ATE, vi 0.0085 m): 1 → 0.086 m, 0.1 → 0.012 m,
+  // 0.01 → 0.010 m; full length in the issue 7 note.
+  double filter_initial_sigma_scale = 0.01;
 };
 
 class GnssFusion final : public BaFactorSource {
@@ -128,6 +132,7 @@ class GnssFusion final : public BaFactorSource {
   Vec3<double> ba_bias_ = Vec3<double>::Zero();
   solver::BlockId bias_block_ = -1;
   int ba_first_free_ = -1;  // oldest free keyframe of the BA being built
+  bool ba_gate_open_ = false;  // the χ² gate reopened for this BA (regate_after_s)
 };
 
 }  // namespace furrow::slam::detail

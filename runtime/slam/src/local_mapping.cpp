@@ -17,13 +17,20 @@ namespace furrow::slam::detail {
 namespace {
 double seconds(TimeNs dt) { return static_cast<double>(dt) * 1e-9; }
 // Prior σ of the map's first keyframe: its position and yaw fix the gauge; roll and pitch are
-// left to the IMU (gravity), the biases start near zero.
+// left to the IMU (gravity). The biases' priors are those of the IMU initialisation (Tuning).
 constexpr double kGaugeSigma = 1e-4;        // [m], [rad]
 constexpr double kTiltSigma = 0.2;          // [rad]
-constexpr double kGyroBiasSigma = 0.02;     // [rad/s]
-constexpr double kAccelBiasSigma = 0.3;     // [m/s²]
 // Stiffness that holds a BA's anchors together when they move as one correction.
 constexpr double kRigidSigmaM = 1e-3, kRigidSigmaRad = 1e-4;
+constexpr double kAnchorVelocitySigmaMps = 0.05;  // the reference anchor's velocity, when it moves
+
+/// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ].
+Mat6<double> poseSqrtInfo(double sigma_rad, double sigma_m) {
+  Mat6<double> L = Mat6<double>::Zero();
+  L.topLeftCorner<3, 3>() = Mat3<double>::Identity() / sigma_rad;
+  L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / sigma_m;
+  return L;
+}
 }  // namespace
 
 LocalMapper::LocalMapper(Context& ctx) : ctx_(ctx) {}
@@ -125,17 +132,31 @@ void LocalMapper::process(int map_id, int kf) {
   else if (stage == 1 && age_s >= tu.viba1_s) new_stage = 2;
   else if (stage == 2 && age_s >= tu.viba2_s) new_stage = 3;
   if (new_stage != stage) {
-    if (new_stage == 1) log_ba("imu_init_inertial", bundleAdjust(map_id, 0, kf, 20, true));
-    log_ba("imu_init_viba", bundleAdjust(map_id, 0, kf, new_stage == 1 ? 20 : 15, false));
+    if (new_stage == 1) log_ba("imu_init_inertial", bundleAdjust(map_id, 0, kf, 20, true, new_stage));
+    log_ba("imu_init_viba", bundleAdjust(map_id, 0, kf, new_stage == 1 ? 20 : 15, false, new_stage));
+    NavStated st;
     {
       std::lock_guard<std::mutex> lock(ctx_.mutex);
       ctx_.maps[map_id]->imu_stage = new_stage;
+      st = ctx_.maps[map_id]->kfs[kf].state;
     }
-    ctx_.log_line(JsonLine("imu_init").add("map", map_id).add("kf", kf).add("stage", new_stage).add("age_s", age_s));
+    ctx_.log_line(JsonLine("imu_init").add("map", map_id).add("kf", kf).add("stage", new_stage).add("age_s", age_s)
+                      .add("b_g_radps", {st.b_g.x(), st.b_g.y(), st.b_g.z()})
+                      .add("b_a_mps2", {st.b_a.x(), st.b_a.y(), st.b_a.z()}));
     if (on_imu_stage) on_imu_stage(map_id, new_stage);
   } else {
     const int first = std::max(0, kf - ctx_.rig.local_ba_window + 1);
-    log_ba("local_ba", bundleAdjust(map_id, first, kf, ctx_.rig.local_ba_iterations, false));
+    const BaResult r = bundleAdjust(map_id, first, kf, ctx_.rig.local_ba_iterations, false);
+    NavStated st;
+    {
+      std::lock_guard<std::mutex> lock(ctx_.mutex);
+      st = ctx_.maps[map_id]->kfs[kf].state;
+    }
+    ctx_.log_line(JsonLine("local_ba").add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
+                      .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
+                      .add("observations", r.observations).add("removed", r.removed).add("status", r.status)
+                      .add("b_g_radps", {st.b_g.x(), st.b_g.y(), st.b_g.z()})
+                      .add("b_a_mps2", {st.b_a.x(), st.b_a.y(), st.b_a.z()}));
   }
   std::lock_guard<std::mutex> lock(ctx_.mutex);
   slim(*ctx_.maps[map_id], kf);
@@ -186,7 +207,8 @@ void LocalMapper::slim(Map& m, int kf) {
   old.slim = true;
 }
 
-LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only) {
+LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only,
+                                                int init_stage) {
   using solver::Loss;
   const auto t0 = std::chrono::steady_clock::now();
   const Tuning& tu = ctx_.tuning;
@@ -210,14 +232,12 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   std::vector<int> point_ids;
   std::vector<Vec3<double>> points;
   std::vector<ObsCopy> obs;
-  int imu_stage = 0;
   bool soft_anchors = false;
   int ref_anchor = -1;                  // slot of the reference anchor (soft anchors)
   std::optional<Mat6<double>> anchor_cov;  // its prior: one rigid correction of all anchors
   {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     const Map& m = *ctx_.maps[map_id];
-    imu_stage = m.imu_stage;
     last = std::min(last, static_cast<int>(m.kfs.size()) - 1);
     first = std::max(0, std::min(first, last));
     // Free window, then the keyframe before it (fixed, for the first inertial factor).
@@ -267,13 +287,10 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       for (const auto& s : slots) ids.push_back(s.id);
       factors_->collect(m, ids);
       soft_anchors = !inertial_only && factors_->observesDrift(m);
-      if (soft_anchors) {
-        // The reference anchor: the keyframe before the window, else the newest fixed one.
-        for (std::size_t s = 0; s < slots.size(); ++s)
-          if (!slots[s].free && (ref_anchor < 0 || slots[s].id == first - 1 ||
-                                 (slots[ref_anchor].id != first - 1 && slots[s].id > slots[ref_anchor].id)))
-            ref_anchor = static_cast<int>(s);
-        if (ref_anchor >= 0) anchor_cov = factors_->anchorCovariance(m, slots[ref_anchor].id);
+      // The reference anchor: the keyframe before the window (with first == 0 nothing is fixed).
+      if (soft_anchors && first > 0) {
+        ref_anchor = slot_of.at(first - 1);
+        anchor_cov = factors_->anchorCovariance(m, first - 1);
       }
     }
   }
@@ -283,6 +300,8 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   std::vector<SE3d> pose(ns);
   std::vector<Vec3<double>> vel(ns), bg(ns), ba(ns);
   std::vector<solver::BlockId> b_pose(ns), b_v(ns), b_bg(ns), b_ba(ns);
+  // The initialisation estimates one bias for the map (slot 0's blocks serve every keyframe).
+  const bool shared_bias = init_stage > 0;
   for (std::size_t s = 0; s < ns; ++s) {
     pose[s] = slots[s].st.T_W_B;
     vel[s] = slots[s].st.v_W;
@@ -290,15 +309,22 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     ba[s] = slots[s].st.b_a;
     b_pose[s] = P.addPose(&pose[s]);
     b_v[s] = P.addVector3(&vel[s]);
-    b_bg[s] = P.addVector3(&bg[s]);
-    b_ba[s] = P.addVector3(&ba[s]);
+    if (shared_bias && s > 0) {
+      b_bg[s] = b_bg[0];
+      b_ba[s] = b_ba[0];
+    } else {
+      b_bg[s] = P.addVector3(&bg[s]);
+      b_ba[s] = P.addVector3(&ba[s]);
+    }
     const bool fixed = !slots[s].free;
     P.setFixed(b_pose[s], (fixed && !soft_anchors) || inertial_only);
     P.setFixed(b_v[s], fixed);
+    if (shared_bias && s > 0) continue;
     P.setFixed(b_bg[s], fixed);
     P.setFixed(b_ba[s], fixed);
   }
   std::optional<Mat6<double>> anchor_sqrt_info;
+  bool anchor_velocity_free = false;
   if (soft_anchors && anchor_cov) {
     try {
       anchor_sqrt_info = solver::Gaussian<double, 6>::fromCovariance(*anchor_cov).sqrtInformation();
@@ -310,13 +336,18 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     // The anchors move together, as one rigid correction of the map's past (stiff relative
     // poses to the reference anchor) under the source's prior (a GNSS information filter).
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
-    Mat6<double> Lr = Mat6<double>::Zero();
-    Lr.topLeftCorner<3, 3>() = Mat3<double>::Identity() / kRigidSigmaRad;
-    Lr.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / kRigidSigmaM;
+    const Mat6<double> Lr = poseSqrtInfo(kRigidSigmaRad, kRigidSigmaM);
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free && static_cast<int>(s) != ref_anchor)
         P.addResidual(residuals::RelativePose<double>(T_ref_inv * slots[s].st.T_W_B), {b_pose[ref_anchor], b_pose[s]}, Lr);
     P.addResidual(residuals::PosePrior<double>(slots[ref_anchor].st.T_W_B), {b_pose[ref_anchor]}, *anchor_sqrt_info);
+    // The reference anchor's velocity turns with its attitude: held fixed in W, it would
+    // disagree by |v| δψ with an anchor turned by δψ, and the inertial factor into the window
+    // would resist the correction. Free under a loose prior at its estimate.
+    P.setFixed(b_v[ref_anchor], false);
+    P.addResidual(residuals::Vec3Prior<double>(slots[ref_anchor].st.v_W), {b_v[ref_anchor]},
+                  Mat3<double>::Identity() / kAnchorVelocitySigmaMps);
+    anchor_velocity_free = true;
   } else if (soft_anchors) {
     // With the anchors fixed, the window could only follow the visual-inertial drift of the
     // past and the GNSS factors would have no leverage on it (measured on rosario_like_01,
@@ -325,9 +356,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     // associated: 0.139 m at σ 0.05 m, 0.003 rad (vertical RMS 0.019 m) and at 0.1 m, 0.005 rad
     // (vertical 0.034 m: GNSS noise enters); with fixes within 0.1 s of a keyframe only:
     // 0.244 / 0.193 / 0.155 / 0.196 m at 0.01 / 0.03 / 0.1 / 0.3 m (rad: σ_m / 20 … σ_m / 15).
-    Mat6<double> L = Mat6<double>::Zero();
-    L.topLeftCorner<3, 3>() = Mat3<double>::Identity() / tu.anchor_sigma_rad;
-    L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / tu.anchor_sigma_m;
+    const Mat6<double> L = poseSqrtInfo(tu.anchor_sigma_rad, tu.anchor_sigma_m);
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free) P.addResidual(residuals::PosePrior<double>(slots[s].st.T_W_B), {b_pose[s]}, L);
   }
@@ -340,9 +369,14 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / kGaugeSigma;
     P.addResidual(residuals::PosePrior<double>(slots[0].st.T_W_B), {b_pose[0]}, L);
   }
-  if (slots[0].id == 0 && imu_stage == 0) {
-    P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_bg[0]}, Mat3<double>::Identity() / kGyroBiasSigma);
-    P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_ba[0]}, Mat3<double>::Identity() / kAccelBiasSigma);
+  if (shared_bias) {  // ORB-SLAM3's priors of InitializeIMU(priorG, priorA) on the map's bias
+    const int k = std::min(init_stage, 3) - 1;
+    if (tu.init_gyro_prior_sigma[k] > 0)
+      P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_bg[0]},
+                    Mat3<double>::Identity() / tu.init_gyro_prior_sigma[k]);
+    if (tu.init_accel_prior_sigma[k] > 0)
+      P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_ba[0]},
+                    Mat3<double>::Identity() / tu.init_accel_prior_sigma[k]);
   }
   int inertial_factors = 0;
   for (std::size_t s = 0; s < ns; ++s) {
@@ -354,10 +388,12 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       residuals::InertialResidual<double> r(*slots[s].pre, ctx_.gravity_W);
       const Mat9<double> L = r.sqrtInformation();
       P.addResidual(std::move(r), {b_pose[i], b_v[i], b_bg[i], b_ba[i], b_pose[s], b_v[s]}, L);
-      residuals::BiasRandomWalkResidual<double> rw(ctx_.rig.imu_noise, std::max(1e-3, slots[s].pre->dtSeconds()));
-      const Mat6<double> Lb = rw.sqrtInformation();
-      P.addResidual(std::move(rw), {b_bg[i], b_ba[i], b_bg[s], b_ba[s]}, Lb);
       ++inertial_factors;
+      if (!shared_bias) {
+        residuals::BiasRandomWalkResidual<double> rw(ctx_.rig.imu_noise, std::max(1e-3, slots[s].pre->dtSeconds()));
+        const Mat6<double> Lb = rw.sqrtInformation();
+        P.addResidual(std::move(rw), {b_bg[i], b_ba[i], b_bg[s], b_ba[s]}, Lb);
+      }
     } catch (const Error&) {
       // A degenerate interval (zero length): the keyframes stay linked through the points.
     }
@@ -432,12 +468,13 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
         NavStated& st = m.kfs[slots[s].id].state;
         if (!slots[s].free) {
           if (soft_anchors) st.T_W_B = pose[s];
+          if (anchor_velocity_free && static_cast<int>(s) == ref_anchor) st.v_W = vel[s];
           continue;
         }
         st.T_W_B = pose[s];
         st.v_W = vel[s];
-        st.b_g = bg[s];
-        st.b_a = ba[s];
+        st.b_g = shared_bias ? bg[0] : bg[s];
+        st.b_a = shared_bias ? ba[0] : ba[s];
       }
       for (std::size_t p = 0; p < points.size(); ++p)
         if (!m.points[point_ids[p]].bad) m.points[point_ids[p]].p_W = points[p];

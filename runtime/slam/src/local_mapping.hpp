@@ -70,7 +70,9 @@ class LocalMapper {
   void run();
   void process(int map_id, int kf);
   void cullPoints(Map& m, int kf);
-  BaResult bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only);
+  /// `init_stage` > 0: an IMU-initialisation BA towards that stage (one shared bias, the
+  /// stage's bias priors); 0: a local BA (a bias per keyframe, random walks between them).
+  BaResult bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only, int init_stage = 0);
   void slim(Map& m, int kf);
 
   Context& ctx_;

@@ -36,6 +36,12 @@ struct Tuning {
   // IMU initialisation (map age [s], keyframes).
   double imu_init_s = 1.0, viba1_s = 5.0, viba2_s = 15.0;
   int imu_init_keyframes = 10;
+  // The initialisation's BAs estimate one bias for the whole map (ORB-SLAM3's InitializeIMU)
+  // under a zero-mean prior per stage 1, 2, 3 [rad/s], [m/s²]; 0: none. ORB-SLAM3 stereo:
+  // information 1e2, 1, 0 (gyro) and 1e5, 1e5, 0 (accel). On a ground robot driving straight
+  // the horizontal accelerometer bias trades off against tilt, so the accel prior stays on.
+  double init_gyro_prior_sigma[3] = {0.1, 1.0, 0.0};
+  double init_accel_prior_sigma[3] = {0.00316, 0.00316, 0.00316};
   // Standstill: median image motion of the tracked points [px] and IMU spread.
   double still_flow_px = 0.35, still_gyro_radps = 0.02, still_accel_mps2 = 0.08;
   double zero_velocity_sigma_mps = 0.01;

@@ -43,7 +43,7 @@
 /// | `GNSS.align_max_yaw_std_deg` | deg | 0.5 | align only once yaw is known to this |
 /// | `GNSS.realign_growth` | – | 0 | 0: R_A0W held after the first fit (the paper); g ≥ 1.05: refit R_A0W and the origin on all pairs whenever their number has grown by the factor g |
 /// | `GNSS.bias_state` | – | 0 | 1: estimate a random-walk GNSS bias in the local BA |
-/// | `GNSS.anchor_prior` | – | fixed | tight: how the keyframes anchoring a local BA are held once GNSS is aligned: `held` (fixed, the paper), `fixed` (a prior of fixed σ on each), `filter` (one rigid correction of all of them under the covariance of a GNSS information filter) |
+/// | `GNSS.anchor_prior` | – | filter | tight: how the keyframes anchoring a local BA are held once GNSS is aligned: `held` (fixed, the paper), `fixed` (a prior of fixed σ on each), `filter` (one rigid correction of all of them under the covariance of a GNSS information filter) |
 /// | `GNSS.drift_h_m_per_sqrt_s` / `drift_v_m_per_sqrt_s` | m/√s | 0.01 / 0.003 | `filter`: horizontal / vertical random walk of the map's drift |
 /// | `GNSS.drift_yaw_rad_per_sqrt_s` / `drift_tilt_rad_per_sqrt_s` | rad/√s | 2e-4 / 2e-5 | `filter`: yaw / roll-pitch random walk of the map's drift |
 /// | `Clock.cam_offset_ns` | ns | 0 | camera stamp minus IMU-clock time (subtracted) |
@@ -114,7 +114,7 @@ struct RigConfig {
   bool gnss_bias_state = false;
   /// How the keyframes anchoring a tight local BA are held once GNSS is aligned
   /// (`GNSS.anchor_prior`, runtime/slam/src/gnss_fusion.hpp).
-  GnssAnchorPrior gnss_anchor_prior = GnssAnchorPrior::kFixedSigma;
+  GnssAnchorPrior gnss_anchor_prior = GnssAnchorPrior::kFilter;
   /// Drift rates of the stereo-inertial map the anchor filter assumes (`GNSS.drift_*`):
   /// horizontal, vertical [m/√s], yaw, tilt [rad/√s].
   double gnss_drift_h_m = 0.01, gnss_drift_v_m = 0.003, gnss_drift_yaw_rad = 2e-4, gnss_drift_tilt_rad = 2e-5;

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <mutex>
 #include <string>
 #include <string_view>
@@ -16,7 +17,7 @@
 
 namespace furrow::slam {
 
-/// Builder of one JSON object (flat: string, number and boolean fields).
+/// Builder of one JSON object (flat: string, number, boolean and number-array fields).
 class JsonLine {
  public:
   explicit JsonLine(std::string_view event) { add("event", event); }
@@ -58,13 +59,20 @@ class JsonLine {
   /// Non-finite numbers are written as null (JSON has no NaN).
   JsonLine& add(std::string_view key, double value) {
     key_(key);
-    if (!std::isfinite(value)) {
-      s_ += "null";
-    } else {
-      char buf[32];
-      std::snprintf(buf, sizeof buf, "%.9g", value);
-      s_ += buf;
+    number_(value);
+    return *this;
+  }
+  /// A JSON array of numbers (non-finite ones as null), e.g. a 3-vector.
+  JsonLine& add(std::string_view key, std::initializer_list<double> values) {
+    key_(key);
+    s_ += '[';
+    bool first = true;
+    for (double v : values) {
+      s_ += first ? "" : ",";
+      first = false;
+      number_(v);
     }
+    s_ += ']';
     return *this;
   }
   std::string str() const { return s_ + '}'; }
@@ -75,6 +83,15 @@ class JsonLine {
     s_ += '"';
     s_ += k;
     s_ += "\":";
+  }
+  void number_(double v) {
+    if (!std::isfinite(v)) {
+      s_ += "null";
+      return;
+    }
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.9g", v);
+    s_ += buf;
   }
   std::string s_ = "{";
 };
