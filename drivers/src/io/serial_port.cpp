@@ -73,7 +73,11 @@ std::string termiosMismatch(int fd, const termios& wanted) {
   constexpr tcflag_t kCflag = CSIZE | PARENB | CSTOPB;
   std::string what;
   const auto add = [&](const std::string& w) { what += (what.empty() ? "" : "; ") + w; };
-  if (cfgetospeed(&got) != cfgetospeed(&wanted) || cfgetispeed(&got) != cfgetispeed(&wanted))
+  // Some USB-serial drivers read the speed back as BOTHER (CBAUDEX alone: the rate is only in
+  // termios2's c_ospeed, which termios cannot see): not a mismatch we can tell, so accepted.
+  constexpr speed_t kBother = CBAUDEX;
+  const bool speed_unknown = cfgetospeed(&got) == kBother;
+  if (!speed_unknown && (cfgetospeed(&got) != cfgetospeed(&wanted) || cfgetispeed(&got) != cfgetispeed(&wanted)))
     add("the speed reads back as " + speedName(cfgetospeed(&got)) + ", not " + speedName(cfgetospeed(&wanted)));
   if ((got.c_iflag & kIflag) != (wanted.c_iflag & kIflag) || (got.c_oflag & kOflag) != (wanted.c_oflag & kOflag) ||
       (got.c_lflag & kLflag) != (wanted.c_lflag & kLflag))

@@ -49,7 +49,8 @@ struct StereoItem {
 /// A text output written and flushed line by line; throws furrow::Error when it cannot.
 class LineFile {
  public:
-  explicit LineFile(const fs::path& p) : path_(p), f_(std::fopen(p.c_str(), "w")) {
+  // "e": O_CLOEXEC, so that a child process does not inherit the descriptor.
+  explicit LineFile(const fs::path& p) : path_(p), f_(std::fopen(p.c_str(), "we")) {
     if (!f_) throw Error("cannot write " + p.string());
   }
   ~LineFile() { close(); }
@@ -184,6 +185,11 @@ struct RateMeter {
   TimeNs last_event_ns = 0;                // the last item's arrival, or when it was taken [ns]
   explicit RateMeter(TimeNs start) : t_last(start), t_prev(start) {}
   void add(TimeNs arrived_ns) { last_event_ns = arrived_ns; }
+  /// An item stamped by its driver at `stamp_ns` (CLOCK_MONOTONIC, [ns]) and taken at `now_ns`:
+  /// the stamp counts, unless it is not plausible (in the future or over 1 s old), then `now_ns`.
+  void addStamped(TimeNs stamp_ns, TimeNs now_ns) {
+    add(stamp_ns > now_ns || stamp_ns < now_ns - 1'000'000'000 ? now_ns : stamp_ns);
+  }
   /// Items per second [Hz] over the period that ends at `t_ns` [ns] with `pushed` items queued
   /// so far. A period shorter than `min_ns` [ns] (the last one, cut short by the shutdown) is
   /// counted together with the one before it.
@@ -562,7 +568,7 @@ RunReport runLive(const RunOptions& o) {
   std::uint64_t frames_dropped_stale = 0;
 
   auto feedGnss = [&](const drivers::gnss::Solution& s) {
-    gnss_rate.add(monotonicNowNs());
+    gnss_rate.addStamped(s.fix.t_ns, monotonicNowNs());
     if (!s.has_position || s.fix.quality == gnss::FixQuality::kNone) return;
     gnss::Fix fix = s.fix;
     if (fix.t_utc_ns) {
@@ -584,7 +590,7 @@ RunReport runLive(const RunOptions& o) {
     slam.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
     last_imu_ns = s.t_ns;
     ++report.imu_samples;
-    imu_rate.add(monotonicNowNs());
+    imu_rate.addStamped(s.t_ns, monotonicNowNs());
   };
   // A stereo pair from the queue waits in `pending` until the IMU data covers its time.
   auto takeStereo = [&](StereoItem&& st) {

@@ -33,7 +33,8 @@ unsigned int termiosSpeed(int baud, const std::string& who = "serial");
 /// Reads the settings of the terminal `fd` back (tcgetattr) after a tcsetattr of `wanted`, and
 /// returns what did not take ("" when everything did): POSIX lets tcsetattr succeed when any one
 /// of the changes took. Compared: the input and output speeds, the flags cfmakeraw clears (raw
-/// mode), the character size, parity and stop bits, VMIN and VTIME.
+/// mode), the character size, parity and stop bits, VMIN and VTIME. A speed read back as BOTHER
+/// (a driver that keeps the rate in termios2 only) is accepted.
 std::string termiosMismatch(int fd, const ::termios& wanted);
 
 struct SerialConfig {
