@@ -7,7 +7,9 @@
 # map holds them at the end; loose: trajectory_smoothed.tum, the pose graph's final smoothing
 # of every frame, which also uses later fixes). Also the raw error of the GNSS
 # fixes themselves (gnss.csv vs the RTK-free truth) and a smoothness figure (RMS of the second
-# difference of position) per run. A benchmark, not a test: it takes hours at full length.
+# difference of position) per run, and a top-view figure per sequence (WORK/fig_SEQ.{svg,png}:
+# truth, vi, loose, tight; the paper's Figures 7 and 9). A benchmark, not a test: it takes
+# hours at full length.
 #
 #   bench/slam/table1.sh [--build DIR] [--work DIR] [--runs N] [--duration S] [--realtime]
 #                        [--sequences "rosario_like_01 rosario_like_02 ..."]
@@ -26,7 +28,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=$2; shift 2 ;;
     --realtime) mode_flag="--realtime"; shift ;;
     --sequences) sequences=$2; shift 2 ;;
-    -h|--help) sed -n 2,13p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,17p "$0"; exit 0 ;;
     *) echo "table1.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -69,6 +71,11 @@ PY
       fi
     done
   done
+  # The paper's Figures 7 and 9: top view of the truth and the first run of each mode.
+  "$ev" plot --ref "$dir/groundtruth.tum" --est "$work/runs/$seq/vi/1/trajectory.tum" \
+    --est "$work/runs/$seq/loose/1/trajectory.tum" --est "$work/runs/$seq/tight/1/trajectory.tum" \
+    --label vi --label loose --label tight --title "$seq" --out "$work/fig_$seq" >/dev/null ||
+    echo "table1.sh: no figure for $seq (a run failed)" >&2
   # The fixes' own error: conventional receiver vs the antenna truth (gnss_rtk.csv is RTK-grade).
   python3 - "$dir" >> "$work/gnss_raw.txt" <<'PY'
 import sys, math, csv
