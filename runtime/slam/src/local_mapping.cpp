@@ -122,10 +122,19 @@ void LocalMapper::process(int map_id, int kf) {
   }();
   if (!is_current) return;  // a map left behind by a reset keeps its last optimised state
   if (more_waiting && !ctx_.options.deterministic) return;  // the newer keyframe's BA covers this one
-  auto log_ba = [&](const char* kind, const BaResult& r) {
-    ctx_.log_line(JsonLine(kind).add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
-                      .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
-                      .add("observations", r.observations).add("removed", r.removed).add("status", r.status));
+  auto baLine = [&](const char* kind, const BaResult& r) {
+    return JsonLine(kind).add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
+        .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
+        .add("observations", r.observations).add("removed", r.removed).add("status", r.status);
+  };
+  auto log_ba = [&](const char* kind, const BaResult& r) { ctx_.log_line(baLine(kind, r)); };
+  auto withBiases = [&](JsonLine line) {  // the newest keyframe's biases after the BA
+    NavStated st;
+    {
+      std::lock_guard<std::mutex> lock(ctx_.mutex);
+      st = ctx_.maps[map_id]->kfs[kf].state;
+    }
+    return line.add("b_g_radps", {st.b_g.x(), st.b_g.y(), st.b_g.z()}).add("b_a_mps2", {st.b_a.x(), st.b_a.y(), st.b_a.z()});
   };
   int new_stage = stage;
   if (stage == 0 && age_s >= tu.imu_init_s && nkf >= tu.imu_init_keyframes) new_stage = 1;
@@ -134,29 +143,15 @@ void LocalMapper::process(int map_id, int kf) {
   if (new_stage != stage) {
     if (new_stage == 1) log_ba("imu_init_inertial", bundleAdjust(map_id, 0, kf, 20, true, new_stage));
     log_ba("imu_init_viba", bundleAdjust(map_id, 0, kf, new_stage == 1 ? 20 : 15, false, new_stage));
-    NavStated st;
     {
       std::lock_guard<std::mutex> lock(ctx_.mutex);
       ctx_.maps[map_id]->imu_stage = new_stage;
-      st = ctx_.maps[map_id]->kfs[kf].state;
     }
-    ctx_.log_line(JsonLine("imu_init").add("map", map_id).add("kf", kf).add("stage", new_stage).add("age_s", age_s)
-                      .add("b_g_radps", {st.b_g.x(), st.b_g.y(), st.b_g.z()})
-                      .add("b_a_mps2", {st.b_a.x(), st.b_a.y(), st.b_a.z()}));
+    ctx_.log_line(withBiases(JsonLine("imu_init").add("map", map_id).add("kf", kf).add("stage", new_stage).add("age_s", age_s)));
     if (on_imu_stage) on_imu_stage(map_id, new_stage);
   } else {
     const int first = std::max(0, kf - ctx_.rig.local_ba_window + 1);
-    const BaResult r = bundleAdjust(map_id, first, kf, ctx_.rig.local_ba_iterations, false);
-    NavStated st;
-    {
-      std::lock_guard<std::mutex> lock(ctx_.mutex);
-      st = ctx_.maps[map_id]->kfs[kf].state;
-    }
-    ctx_.log_line(JsonLine("local_ba").add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
-                      .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
-                      .add("observations", r.observations).add("removed", r.removed).add("status", r.status)
-                      .add("b_g_radps", {st.b_g.x(), st.b_g.y(), st.b_g.z()})
-                      .add("b_a_mps2", {st.b_a.x(), st.b_a.y(), st.b_a.z()}));
+    ctx_.log_line(withBiases(baLine("local_ba", bundleAdjust(map_id, first, kf, ctx_.rig.local_ba_iterations, false))));
   }
   std::lock_guard<std::mutex> lock(ctx_.mutex);
   slim(*ctx_.maps[map_id], kf);
@@ -369,6 +364,8 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / kGaugeSigma;
     P.addResidual(residuals::PosePrior<double>(slots[0].st.T_W_B), {b_pose[0]}, L);
   }
+  // Before the initialisation the local BAs carry no bias prior (the initialisation's own BAs
+  // then start from zero-mean priors); that is how the issue 6/7 tables of session 8 were run.
   if (shared_bias) {  // ORB-SLAM3's priors of InitializeIMU(priorG, priorA) on the map's bias
     const int k = std::min(init_stage, 3) - 1;
     if (tu.init_gyro_prior_sigma[k] > 0)
