@@ -28,7 +28,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=$2; shift 2 ;;
     --realtime) mode_flag="--realtime"; shift ;;
     --sequences) sequences=$2; shift 2 ;;
-    -h|--help) sed -n 2,17p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,18p "$0"; exit 0 ;;
     *) echo "table1.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done

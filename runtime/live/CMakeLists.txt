@@ -5,6 +5,8 @@ file(GLOB furrow_live_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 add_library(furrow_live STATIC ${furrow_live_sources})
 add_library(furrow::live ALIAS furrow_live)
 target_include_directories(furrow_live PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# No libutil: the ptys come from posix_openpt (libc); the tests' openpty is in libc since glibc
+# 2.34 (bookworm, the targets' sysroots: 2.36).
 target_link_libraries(furrow_live PUBLIC furrow_slam furrow::drivers PRIVATE furrow_slam_yaml)
 furrow_target_options(furrow_live)
 

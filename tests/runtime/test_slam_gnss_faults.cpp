@@ -6,10 +6,10 @@
 // ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
 // after the alignment) positions within a bound of the fault-free tight run.
 //
-// Measured (Release, x86-64): IMU initialised 3.4 s in, aligned 7.7 s in; ATE vi 0.035 m, tight
-// 0.023 m; bad covariances: 50 of 101 fixes refused, ATE 0.032 m; 300 m jump: 42 residuals gated,
-// positions within 2 mm of the fault-free run; RTK fixed 5 m off for 10 s (50 fixes): 349
-// residuals gated, within 0.049 m, ATE 0.032 m. The file takes about 50 s of CPU.
+// Measured (RelWithDebInfo -O2, x86-64, the anchor filter as default): IMU initialised 3.4 s in,
+// aligned 7.8 s in; ATE vi 0.0085 m, tight 0.028 m; bad covariances: ATE 0.011 m; 300 m jump:
+// positions within 3.3 mm of the fault-free run, ATE 0.028 m; RTK fixed 5 m off for 10 s (50
+// fixes): within 0.096 m, ATE 0.0067 m. The file takes about 45 s of CPU.
 #include <catch2/catch.hpp>
 
 #include <algorithm>

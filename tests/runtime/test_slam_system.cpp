@@ -143,11 +143,12 @@ TEST_CASE("after a loss longer than the IMU-only bridge a new map starts and tra
 }
 
 namespace {
-/// The generator's biases [rad/s], [m/s²] at the sample nearest to `t_ns` (the EuRoC ground truth
-/// columns b_w_RS_S, b_a_RS_S of mav0/state_groundtruth_estimate0/data.csv).
+/// The generator's biases [rad/s], [m/s²] (the EuRoC ground truth columns b_w_RS_S, b_a_RS_S of
+/// mav0/state_groundtruth_estimate0/data.csv) and body attitude, by the sample nearest a stamp.
 struct TrueBias {
   std::vector<TimeNs> t_ns;
   std::vector<Vec3<double>> b_g, b_a;
+  std::vector<Eigen::Quaterniond> q_W_B;  ///< body to the generator's ENU world
   explicit TrueBias(const std::filesystem::path& csv) {
     std::ifstream in(csv);
     REQUIRE(in.good());
@@ -164,6 +165,7 @@ struct TrueBias {
       }
       REQUIRE(v.size() == 16);
       t_ns.push_back(t);
+      q_W_B.emplace_back(v[3], v[4], v[5], v[6]);  // w, x, y, z
       b_g.emplace_back(v[10], v[11], v[12]);
       b_a.emplace_back(v[13], v[14], v[15]);
     }
@@ -171,19 +173,22 @@ struct TrueBias {
   }
   std::size_t at(TimeNs t) const {
     const auto it = std::lower_bound(t_ns.begin(), t_ns.end(), t);
-    return std::min<std::size_t>(static_cast<std::size_t>(it - t_ns.begin()), t_ns.size() - 1);
+    std::size_t i = std::min<std::size_t>(static_cast<std::size_t>(it - t_ns.begin()), t_ns.size() - 1);
+    if (i > 0 && t - t_ns[i - 1] < t_ns[i] - t) --i;
+    return i;
   }
 };
 }  // namespace
 
-TEST_CASE("the IMU initialisation estimates the gyro bias and keeps the accelerometer bias from trading off against tilt", "[slam][imu]") {
+TEST_CASE("the IMU initialisation estimates the gyro bias and the tilt; the horizontal accelerometer bias stays at its prior", "[slam][imu]") {
   // One bias for the map under ORB-SLAM3's priors at each initialisation stage: the gyro bias
-  // and the vertical accelerometer bias are observed; the horizontal accelerometer bias,
-  // unobservable while the robot drives straight (it trades off against roll and pitch), stays
-  // near its zero prior instead of drifting with the tilt error.
+  // and the vertical accelerometer bias are observed. The horizontal accelerometer bias is not
+  // while the robot drives straight: it trades off against roll and pitch (g·δθ). It stays at
+  // its zero prior, so the tilt error is bounded by the true bias / g (3 mrad here), instead of
+  // bias and tilt drifting together (0.46 m/s², i.e. 47 mrad, on rosario_like_03 before).
   const Run r = run(slam::FusionMode::kVi);
   const TrueBias truth(sequence() / "mav0" / "state_groundtruth_estimate0" / "data.csv");
-  double worst_g = 0, worst_az = 0, worst_axy = 0;
+  double worst_g = 0, worst_az = 0, worst_axy = 0, worst_tilt = 0;
   int n = 0;
   for (const auto& p : r.traj) {
     if (secondsIn(p.t_ns) < 8.0 || p.tracking != slam::TrackingState::kOk) continue;
@@ -191,11 +196,16 @@ TEST_CASE("the IMU initialisation estimates the gyro bias and keeps the accelero
     worst_g = std::max(worst_g, (p.state.b_g - truth.b_g[i]).cwiseAbs().maxCoeff());
     worst_az = std::max(worst_az, std::abs(p.state.b_a.z() - truth.b_a[i].z()));
     worst_axy = std::max(worst_axy, p.state.b_a.head<2>().norm());
+    // Tilt: world up seen in the body frame (both worlds are gravity-aligned; yaw drops out).
+    const Vec3<double> up_est = p.state.T_W_B.so3().inverse() * Vec3<double>::UnitZ();
+    const Vec3<double> up_true = truth.q_W_B[i].conjugate() * Vec3<double>::UnitZ();
+    worst_tilt = std::max(worst_tilt, std::acos(std::clamp(up_est.dot(up_true), -1.0, 1.0)));
     ++n;
   }
   INFO("frames " << n << ": |b_g error| ≤ " << worst_g << " rad/s, |b_a,z error| ≤ " << worst_az
-                 << " m/s², |b_a,xy| ≤ " << worst_axy << " m/s²");
+                 << " m/s², |b_a,xy| ≤ " << worst_axy << " m/s², tilt error ≤ " << worst_tilt << " rad");
   REQUIRE(n > 150);
+  CHECK(worst_tilt < 0.01);  // measured 4.5e-3 rad
   CHECK(worst_g < 1.5e-3);  // measured 5e-4; the generator's bias is up to 6e-3
   CHECK(worst_az < 5e-3);   // measured 1.2e-3
   CHECK(worst_axy < 0.01);  // measured 3e-4 (the generator's: 0.03)

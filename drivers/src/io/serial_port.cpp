@@ -75,8 +75,11 @@ std::string termiosMismatch(int fd, const termios& wanted) {
   const auto add = [&](const std::string& w) { what += (what.empty() ? "" : "; ") + w; };
   // Some USB-serial drivers read the speed back as BOTHER (CBAUDEX alone: the rate is only in
   // termios2's c_ospeed, which termios cannot see): not a mismatch we can tell, so accepted.
-  constexpr speed_t kBother = CBAUDEX;
-  const bool speed_unknown = cfgetospeed(&got) == kBother;
+#ifdef CBAUDEX
+  const bool speed_unknown = cfgetospeed(&got) == CBAUDEX;
+#else
+  const bool speed_unknown = false;
+#endif
   if (!speed_unknown && (cfgetospeed(&got) != cfgetospeed(&wanted) || cfgetispeed(&got) != cfgetispeed(&wanted)))
     add("the speed reads back as " + speedName(cfgetospeed(&got)) + ", not " + speedName(cfgetospeed(&wanted)));
   if ((got.c_iflag & kIflag) != (wanted.c_iflag & kIflag) || (got.c_oflag & kOflag) != (wanted.c_oflag & kOflag) ||

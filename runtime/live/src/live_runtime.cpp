@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cinttypes>
 #include <cmath>
@@ -182,14 +183,13 @@ std::string queueJson(const QueueStats& s) {
 struct RateMeter {
   std::uint64_t at_last = 0, at_prev = 0;  // `pushed` at the last two period ends
   TimeNs t_last = 0, t_prev = 0;           // the last two period ends [ns]
-  TimeNs last_event_ns = 0;                // the last item's arrival, or when it was taken [ns]
+  TimeNs last_event_ns = 0;                // the last item's driver stamp or arrival [ns]
   explicit RateMeter(TimeNs start) : t_last(start), t_prev(start) {}
   void add(TimeNs arrived_ns) { last_event_ns = arrived_ns; }
   /// An item stamped by its driver at `stamp_ns` (CLOCK_MONOTONIC, [ns]) and taken at `now_ns`:
-  /// the stamp counts, unless it is not plausible (in the future or over 1 s old), then `now_ns`.
-  void addStamped(TimeNs stamp_ns, TimeNs now_ns) {
-    add(stamp_ns > now_ns || stamp_ns < now_ns - 1'000'000'000 ? now_ns : stamp_ns);
-  }
+  /// the stamp counts (a backlog taken late is no fresh data), a stamp in the future is taken
+  /// as `now_ns`, and the time never goes back.
+  void addStamped(TimeNs stamp_ns, TimeNs now_ns) { add(std::max(last_event_ns, std::min(stamp_ns, now_ns))); }
   /// Items per second [Hz] over the period that ends at `t_ns` [ns] with `pushed` items queued
   /// so far. A period shorter than `min_ns` [ns] (the last one, cut short by the shutdown) is
   /// counted together with the one before it.

@@ -1,6 +1,7 @@
 #include "local_mapping.hpp"
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <cmath>
 #include <unordered_map>
@@ -20,6 +21,10 @@ double seconds(TimeNs dt) { return static_cast<double>(dt) * 1e-9; }
 // left to the IMU (gravity). The biases' priors are those of the IMU initialisation (Tuning).
 constexpr double kGaugeSigma = 1e-4;        // [m], [rad]
 constexpr double kTiltSigma = 0.2;          // [rad]
+// Before the IMU initialisation, the local BAs that hold the first keyframe keep its biases
+// near zero (the initialisation's BAs then estimate one bias under Tuning's priors).
+constexpr double kPreInitGyroBiasSigma = 0.02;  // [rad/s]
+constexpr double kPreInitAccelBiasSigma = 0.3;  // [m/s²]
 // Stiffness that holds a BA's anchors together when they move as one correction.
 constexpr double kRigidSigmaM = 1e-3, kRigidSigmaRad = 1e-4;
 constexpr double kAnchorVelocitySigmaMps = 0.05;  // the reference anchor's velocity, when it moves
@@ -227,12 +232,14 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   std::vector<int> point_ids;
   std::vector<Vec3<double>> points;
   std::vector<ObsCopy> obs;
+  int imu_stage = 0;
   bool soft_anchors = false;
   int ref_anchor = -1;                  // slot of the reference anchor (soft anchors)
   std::optional<Mat6<double>> anchor_cov;  // its prior: one rigid correction of all anchors
   {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     const Map& m = *ctx_.maps[map_id];
+    imu_stage = m.imu_stage;
     last = std::min(last, static_cast<int>(m.kfs.size()) - 1);
     first = std::max(0, std::min(first, last));
     // Free window, then the keyframe before it (fixed, for the first inertial factor).
@@ -295,8 +302,10 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   std::vector<SE3d> pose(ns);
   std::vector<Vec3<double>> vel(ns), bg(ns), ba(ns);
   std::vector<solver::BlockId> b_pose(ns), b_v(ns), b_bg(ns), b_ba(ns);
-  // The initialisation estimates one bias for the map (slot 0's blocks serve every keyframe).
+  // The initialisation estimates one bias for the map (slot 0's blocks serve every keyframe:
+  // the window starts at keyframe 0, so every slot is free).
   const bool shared_bias = init_stage > 0;
+  assert(!shared_bias || first == 0);
   for (std::size_t s = 0; s < ns; ++s) {
     pose[s] = slots[s].st.T_W_B;
     vel[s] = slots[s].st.v_W;
@@ -364,8 +373,12 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / kGaugeSigma;
     P.addResidual(residuals::PosePrior<double>(slots[0].st.T_W_B), {b_pose[0]}, L);
   }
-  // Before the initialisation the local BAs carry no bias prior (the initialisation's own BAs
-  // then start from zero-mean priors); that is how the issue 6/7 tables of session 8 were run.
+  if (slots[0].id == 0 && init_stage == 0 && imu_stage == 0) {
+    P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_bg[0]},
+                  Mat3<double>::Identity() / kPreInitGyroBiasSigma);
+    P.addResidual(residuals::Vec3Prior<double>(Vec3<double>::Zero()), {b_ba[0]},
+                  Mat3<double>::Identity() / kPreInitAccelBiasSigma);
+  }
   if (shared_bias) {  // ORB-SLAM3's priors of InitializeIMU(priorG, priorA) on the map's bias
     const int k = std::min(init_stage, 3) - 1;
     if (tu.init_gyro_prior_sigma[k] > 0)
@@ -488,6 +501,14 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
           --m.live_points;
         }
       }
+      // The map's bias also for the keyframes inserted while the initialisation ran (real-time
+      // mode), as ORB-SLAM3's UpdateFrameIMU does for the tracker's.
+      if (shared_bias)
+        for (int k = last + 1; k < static_cast<int>(m.kfs.size()); ++k) {
+          m.kfs[k].state.b_g = bg[0];
+          m.kfs[k].state.b_a = ba[0];
+          if (m.kfs[k].pre) m.kfs[k].pre->reintegrate(bg[0], ba[0]);
+        }
       // Re-linearise the preintegrations whose bias moved away from their linearisation point.
       for (std::size_t s = 0; s < ns; ++s) {
         if (!slots[s].free) continue;

@@ -40,6 +40,8 @@ struct Tuning {
   // under a zero-mean prior per stage 1, 2, 3 [rad/s], [m/s²]; 0: none. ORB-SLAM3 stereo:
   // information 1e2, 1, 0 (gyro) and 1e5, 1e5, 0 (accel). On a ground robot driving straight
   // the horizontal accelerometer bias trades off against tilt, so the accel prior stays on.
+  // (The vertical bias is observed by every inertial factor and still follows the truth:
+  // −0.017 against −0.018 m/s² on rosario_like_03.)
   double init_gyro_prior_sigma[3] = {0.1, 1.0, 0.0};
   double init_accel_prior_sigma[3] = {0.00316, 0.00316, 0.00316};
   // Standstill: median image motion of the tracked points [px] and IMU spread.
