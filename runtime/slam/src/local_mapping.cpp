@@ -29,12 +29,11 @@ constexpr double kPreInitAccelBiasSigma = 0.3;  // [m/s²]
 constexpr double kRigidSigmaM = 1e-3, kRigidSigmaRad = 1e-4;
 constexpr double kAnchorVelocitySigmaMps = 0.05;  // the reference anchor's velocity, when it moves
 
-/// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ].
+/// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ] (the core's noise model).
 Mat6<double> poseSqrtInfo(double sigma_rad, double sigma_m) {
-  Mat6<double> L = Mat6<double>::Zero();
-  L.topLeftCorner<3, 3>() = Mat3<double>::Identity() / sigma_rad;
-  L.bottomRightCorner<3, 3>() = Mat3<double>::Identity() / sigma_m;
-  return L;
+  Vec6<double> sigmas;
+  sigmas << sigma_rad, sigma_rad, sigma_rad, sigma_m, sigma_m, sigma_m;
+  return solver::Gaussian<double, 6>::fromSigmas(sigmas).sqrtInformation();
 }
 }  // namespace
 
