@@ -7,7 +7,8 @@
 // observations each (pixel noise 0.7 px, Huber at √7.815 = 2.8 σ, ORB-SLAM3's stereo threshold
 // from the 95 % quantile of χ²(3)); inertial factors from
 // preintegrating synthetic 200 Hz IMU plus bias random walks between consecutive keyframes;
-// 10 GNSS position factors. Perturbed initial values.
+// 10 GNSS position factors. Perturbed initial values. furrow also solves the problem without the
+// GNSS factors, for their cost (the issue asks for within 10 %).
 //
 // Both sides use the same furrow functors (residuals/*.hpp) and the same square-root
 // informations and loss. Ceres side: a CostFunction per residual that calls the furrow functor,
@@ -215,7 +216,7 @@ struct RunResult {
   solver::Summary summary;
 };
 
-RunResult runFurrow(const Scene& sc) {
+RunResult runFurrow(const Scene& sc, bool with_gnss = true) {
   // Working copies of the initial values (not timed).
   std::vector<SE3<T>> pose = sc.pose;
   std::vector<Vec3<T>> vel = sc.vel, bg = sc.bg, ba = sc.ba, lm = sc.lm;
@@ -241,7 +242,8 @@ RunResult runFurrow(const Scene& sc) {
     p.addResidual(sc.imu[k], {ip[k], iv[k], ig[k], ia[k], ip[k + 1], iv[k + 1]}, sc.imu[k].sqrtInformation());
     p.addResidual(sc.rw[k], {ig[k], ia[k], ig[k + 1], ia[k + 1]}, sc.rw[k].sqrtInformation());
   }
-  for (std::size_t i = 0; i < sc.gnss.size(); ++i) p.addResidual(sc.gnss[i], {ip[sc.gnss_kf[i]]}, sc.L_gnss);
+  if (with_gnss)
+    for (std::size_t i = 0; i < sc.gnss.size(); ++i) p.addResidual(sc.gnss[i], {ip[sc.gnss_kf[i]]}, sc.L_gnss);
   const double t_built = cpuNow();
   solver::Options o;
   o.max_iterations = 10;
@@ -474,9 +476,10 @@ int main(int argc, char** argv) {
   }
   for (int n : sizes) {
     const Scene sc = makeScene(n, 42u + static_cast<unsigned>(n));
-    RunResult f, cd, cs;
+    RunResult f, fn, cd, cs;
     for (int rep = 0; rep < reps; ++rep) {
       keepMin(f, runFurrow(sc), rep == 0);
+      keepMin(fn, runFurrow(sc, false), rep == 0);
       if (furrow_only) continue;
       keepMin(cd, runCeres(sc, ceres::DENSE_SCHUR), rep == 0);
       keepMin(cs, runCeres(sc, ceres::SPARSE_SCHUR), rep == 0);
@@ -503,11 +506,12 @@ int main(int argc, char** argv) {
           "\"ceres_dense_schur_iter_ms\": %.4f, \"ceres_dense_schur_total_ms\": %.4f, \"ceres_dense_schur_cost\": %.10g, "
           "\"ceres_sparse_schur_iter_ms\": %.4f, \"ceres_sparse_schur_total_ms\": %.4f, \"ceres_sparse_schur_cost\": %.10g, "
           "\"initial_cost\": %.10g, \"residual_blocks\": %zu, \"iterations\": %d, \"ceres_iterations\": %d, "
-          "\"cost_rel_diff\": %.3e, \"schur_cholesky_gflops\": %.3f, \"furrow_build_ms\": %.4f, \"ceres_build_ms\": %.4f}\n",
+          "\"cost_rel_diff\": %.3e, \"schur_cholesky_gflops\": %.3f, \"furrow_build_ms\": %.4f, \"ceres_build_ms\": %.4f, "
+          "\"furrow_no_gnss_total_ms\": %.4f, \"furrow_no_gnss_iter_ms\": %.4f}\n",
           n, f.iter_s * 1e3, c.iter_s * 1e3, f.total_s * 1e3, c.total_s * 1e3, f.cost, c.cost, c_name, cd.iter_s * 1e3,
           cd.total_s * 1e3, cd.cost, cs.iter_s * 1e3, cs.total_s * 1e3, cs.cost, f.initial_cost,
           sc.vis.size() + sc.imu.size() + sc.rw.size() + sc.gnss.size(), f.iterations, c.iterations, rel_cost, gflops,
-          f.build_s * 1e3, c.build_s * 1e3);
+          f.build_s * 1e3, c.build_s * 1e3, fn.total_s * 1e3, fn.iter_s * 1e3);
     } else {
       std::printf("landmarks %d: %zu stereo, %zu inertial, %zu bias-walk, %zu GNSS residuals; reduced system %d\n", n,
                   sc.vis.size(), sc.imu.size(), sc.rw.size(), sc.gnss.size(), S.reduced_dim);
@@ -527,6 +531,9 @@ int main(int argc, char** argv) {
                   S.time_backsub_s * 1e3, S.time_cost_s * 1e3);
       std::printf("  furrow Schur + Cholesky: %.1f Mflop per build, %d builds, %.2f GFLOP/s\n",
                   (S.flops_schur + S.flops_cholesky) * 1e-6, S.schur_builds, gflops);
+      std::printf("  GNSS factors' cost (furrow, same problem without them): total %.3f vs %.3f ms (%+.1f %%), iter %.3f vs %.3f ms (%+.1f %%)\n",
+                  f.total_s * 1e3, fn.total_s * 1e3, 100.0 * (f.total_s / fn.total_s - 1.0), f.iter_s * 1e3, fn.iter_s * 1e3,
+                  100.0 * (f.iter_s / fn.iter_s - 1.0));
       std::printf("  furrow per-iteration: ");
       for (const auto& it : S.trace) std::printf("%s%.6g ", it.accepted ? "" : "x", it.cost);
       std::printf("\n");
