@@ -103,4 +103,12 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
                     Catch::Contains("GNSS.anchor_prior"));
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("drift_bad", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_yaw_rad_per_sqrt_s: -1")),
                     Catch::Contains("GNSS.drift_yaw_rad_per_sqrt_s"));
+  // The scale of the correction: 0 switches it off; negative or NaN is an error.
+  CHECK(slam::loadRigConfig(variant("scale_off", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_scale_per_sqrt_s: 0")).gnss_drift_scale == 0.0);
+  CHECK(slam::loadRigConfig(variant("scale_on", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_scale_per_sqrt_s: 0.002")).gnss_drift_scale ==
+        0.002);
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("scale_bad", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_scale_per_sqrt_s: -0.001")),
+                    Catch::Contains("GNSS.drift_scale_per_sqrt_s"));
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("scale_nan", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_scale_per_sqrt_s: .nan")),
+                    Catch::Contains("GNSS.drift_scale_per_sqrt_s"));
 }

@@ -6,10 +6,11 @@
 // ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
 // after the alignment) positions within a bound of the fault-free tight run.
 //
-// Measured (RelWithDebInfo -O2, x86-64, the anchor filter as default): IMU initialised 3.4 s in,
-// aligned 7.8 s in; ATE vi 0.0085 m, tight 0.028 m; bad covariances: ATE 0.011 m; 300 m jump:
-// positions within 3.3 mm of the fault-free run, ATE 0.028 m; RTK fixed 5 m off for 10 s (50
-// fixes): within 0.096 m, ATE 0.0067 m. The file takes about 45 s of CPU.
+// Measured (RelWithDebInfo -O2, x86-64, session 9: the correction filter with its mean as
+// default): IMU initialised 3.4 s in, aligned 7.8 s in; ATE vi 0.0085 m, tight 0.026 m; 300 m
+// jump: positions within 4.2 mm of the fault-free run, ATE 0.030 m. Session 8 (filter without
+// a mean): bad covariances ATE 0.011 m; RTK fixed 5 m off for 10 s (50 fixes): within 0.096 m,
+// ATE 0.0067 m. The file takes about 45 s of CPU.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -232,7 +233,7 @@ TEST_CASE("GNSS faults: R_A0W refitted on all pairs (GNSS.realign_growth) throug
   checkIntact(f.run);
 }
 
-TEST_CASE("GNSS faults: anchors under the GNSS information filter (GNSS.anchor_prior: filter), a 300 m jump",
+TEST_CASE("GNSS faults: anchors under the correction filter (GNSS.anchor_prior: filter), a 300 m jump",
           "[slam][gnss][bad-input][anchor-filter]") {
   const RigTweak filter = [](slam::RigConfig& rig) { rig.gnss_anchor_prior = slam::GnssAnchorPrior::kFilter; };
   const RigTweak fixed_sigma = [](slam::RigConfig& rig) { rig.gnss_anchor_prior = slam::GnssAnchorPrior::kFixedSigma; };

@@ -142,6 +142,7 @@ RigConfig loadRigConfig(const fs::path& file) {
   cfg.gnss_drift_v_m = k.number("GNSS.drift_v_m_per_sqrt_s", cfg.gnss_drift_v_m, 1e-6, 10.0, "m/sqrt(s)");
   cfg.gnss_drift_yaw_rad = k.number("GNSS.drift_yaw_rad_per_sqrt_s", cfg.gnss_drift_yaw_rad, 1e-8, 1.0, "rad/sqrt(s)");
   cfg.gnss_drift_tilt_rad = k.number("GNSS.drift_tilt_rad_per_sqrt_s", cfg.gnss_drift_tilt_rad, 1e-8, 1.0, "rad/sqrt(s)");
+  cfg.gnss_drift_scale = k.number("GNSS.drift_scale_per_sqrt_s", cfg.gnss_drift_scale, 0.0, 0.1, "1/sqrt(s)");
 
   cfg.cam_time_offset_ns = static_cast<TimeNs>(k.number("Clock.cam_offset_ns", 0.0, -1e9, 1e9, "ns"));
   cfg.gnss_time_offset_ns = static_cast<TimeNs>(k.number("Clock.gnss_offset_ns", 0.0, -1e10, 1e10, "ns"));

@@ -194,12 +194,12 @@ void GnssFusion::tryAlign(const Map& m) {
     c /= static_cast<double>(std::max<std::size_t>(1, in_W.size()));
     const double sp = std::max(0.01, a.rms_m / std::sqrt(3.0 * static_cast<double>(std::max(1, a.n_used))));
     const double sy = std::max(1e-4, a.yaw_std_deg * std::numbers::pi / 180.0);
-    Vec6<double> d;
-    d << 4e-6, 4e-6, sy * sy, sp * sp, sp * sp, sp * sp;
+    Eigen::Matrix<double, 7, 1> d;
+    d << 4e-6, 4e-6, sy * sy, sp * sp, sp * sp, sp * sp, 0;
     d *= opt_.filter_initial_sigma_scale * opt_.filter_initial_sigma_scale;
-    s.P_W = d.asDiagonal();
-    s.p_ref_W = c;
-    s.t_ref_ns = m.kfs.back().t_ns;
+    d[6] = opt_.drift_scale > 0 ? opt_.initial_scale_sigma * opt_.initial_scale_sigma : 0.0;
+    s.filter.reset(c, d.asDiagonal(), m.kfs.back().t_ns);
+    s.ref_kf = -1;
     int newest = -1;
     for (const auto& pk : s.attached) newest = std::max(newest, pk.first);
     s.absorbed_below = newest + 1;
@@ -221,12 +221,15 @@ void GnssFusion::collect(const Map& map, const std::vector<int>& kfs) {
   ba_map_ = -1;
   bias_block_ = -1;
   ba_gate_open_ = false;
+  for (auto& s : maps_) s.ref_kf = -1;  // set again by anchorPrior for this BA
   if (maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return;
   const MapState& s = maps_.back();
   ba_map_ = map.id;
   ba_bias_ = s.bias;
   ba_t_ns_ = s.bias_t_ns;
   for (int k : kfs) ba_t_ns_ = std::max(ba_t_ns_, map.kfs[k].t_ns);
+  // The gate has reopened for this BA (and the fixes the filter absorbs during it).
+  ba_gate_open_ = s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9);
   for (int k : kfs) {
     const KeyFrame& K = map.kfs[k];
     for (int i = 0; i < static_cast<int>(K.gnss.size()); ++i) {
@@ -254,7 +257,6 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
                            std::max(1e-3, opt_.bias_walk_v_mps * std::sqrt(dt)));
     P.addResidual(residuals::Vec3Prior<double>(s.bias), {bias_block_}, Mat3<double>(sig.cwiseInverse().asDiagonal()));
   }
-  ba_gate_open_ = s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9);
   const int newest = win.kfs.empty() ? -1 : *std::max_element(win.kfs.begin(), win.kfs.end());
   bool newest_gated = false, newest_seen = false;
   for (const Item& it : items_) {
@@ -297,6 +299,15 @@ void GnssFusion::finish(Map& map, solver::Problem<double>&) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (ba_map_ != map.id || maps_.empty()) return;
   MapState& s = maps_.back();
+  if (s.ref_kf >= 0 && s.ref_kf < static_cast<int>(map.kfs.size())) {
+    // The BA moved the anchors: that much of the correction the past's fixes asked for is done.
+    s.filter.applied(gnss::RigidCorrectionFilter<double>::between(s.T_W_Bref_start, map.kfs[s.ref_kf].state.T_W_B));
+    s.ref_kf = -1;
+  } else if (s.aligned && ba_first_free_ >= 0 && ba_first_free_ < s.absorbed_below) {
+    // A BA over keyframes whose fixes are in the filter (an initialisation BA from keyframe 0)
+    // used them again and moved the map to them: what the filter still asked is stale.
+    s.filter.clearMean();
+  }
   if (opt_.anchor_prior == GnssAnchorPrior::kFilter && s.aligned && ba_first_free_ > s.absorbed_below) absorb(map, ba_first_free_);
   if (opt_.bias_state && bias_block_ >= 0 && ba_bias_.allFinite()) {
     s.bias = ba_bias_;
@@ -305,76 +316,60 @@ void GnssFusion::finish(Map& map, solver::Problem<double>&) {
 }
 
 void GnssFusion::absorb(const Map& m, int below) {
-  // The fixes of keyframes that left the window, linearised at the estimate they leave with:
-  // information on the rigid correction [ω; ρ] about p_ref (d p = ω × (p - p_ref) + ρ), so
-  //   J = d r / d[ω; ρ] = -R_A0W [-[p - p_ref]×, I],   P⁻¹ += Σ w Jᵀ Σ_z⁻¹ J,
-  // w the Huber weight at the residual (a fix beyond the gate adds nothing, unless the gate
-  // has reopened). Each fix is
-  // absorbed once, when its keyframe leaves the window, so the covariance counts it once.
-  // Known limitation: the filter keeps no mean of its own. The BA re-centres the prior at the
-  // anchors' estimate, which the window's fixes already pulled in the BAs before (each fix
-  // pulls in about `window` BAs): P bounds how far the anchors move per BA, not in total.
+  // The fixes of keyframes that left the window, linearised at the estimate they leave with,
+  // each folded into the filter once; w is the Huber weight at the residual (a fix beyond the
+  // gate adds nothing, unless the gate has reopened, as in this BA's add()).
   MapState& s = maps_.back();
-  Mat6<double> H = Mat6<double>::Zero();
-  int n = 0;
   below = std::min(below, static_cast<int>(m.kfs.size()));
-  // As in this BA's add(): once the gate has reopened (the estimate is the suspect), gated fixes count.
-  const bool gate_open = ba_gate_open_;
+  std::vector<gnss::CorrectionTerm<double>> terms;
   for (int k = std::max(0, s.absorbed_below); k < below; ++k) {
     const KeyFrame& K = m.kfs[k];
     for (const GnssObservation& o : K.gnss) {
       Vec3<double> z = o.z_A0_m;
       if (opt_.propagate) z -= s.R_A0_W * (K.state.v_W * seconds(o.t_ns - K.t_ns));
-      const Vec3<double> p = K.state.T_W_B * ctx_.rig.lever_arm_m;
-      const Vec3<double> r = z - s.bias - s.R_A0_W * (p - s.p_W_A0);
-      const auto ldlt = o.cov_m2.ldlt();
-      const double chi2 = r.dot(ldlt.solve(r));
-      if (!std::isfinite(chi2) || (chi2 > opt_.gate_chi2 && !gate_open)) continue;
-      const double w = chi2 > opt_.huber_sigma * opt_.huber_sigma ? opt_.huber_sigma / std::sqrt(chi2) : 1.0;
-      Mat<double, 3, 6> J;
-      J.leftCols<3>() = s.R_A0_W.matrix() * SO3<double>::hat(p - s.p_ref_W);
-      J.rightCols<3>() = -s.R_A0_W.matrix();
-      H += w * J.transpose() * ldlt.solve(J);
-      ++n;
+      gnss::CorrectionTerm<double> t;
+      t.p_W = K.state.T_W_B * ctx_.rig.lever_arm_m;
+      t.r_A = z - s.bias - s.R_A0_W * (t.p_W - s.p_W_A0);
+      t.info_A = o.cov_m2.ldlt().solve(Mat3<double>::Identity());
+      const double chi2 = t.r_A.dot(t.info_A * t.r_A);
+      if (!std::isfinite(chi2) || (chi2 > opt_.gate_chi2 && !ba_gate_open_)) continue;
+      t.weight = chi2 > opt_.huber_sigma * opt_.huber_sigma ? opt_.huber_sigma / std::sqrt(chi2) : 1.0;
+      terms.push_back(t);
     }
   }
   s.absorbed_below = std::max(s.absorbed_below, below);
-  if (n == 0) return;
-  const Mat6<double> info = s.P_W.inverse() + H;
-  const Mat6<double> P = info.inverse();
-  if (P.allFinite()) s.P_W = 0.5 * (P + P.transpose());
+  const int folded = s.filter.absorb(terms, s.R_A0_W);
+  if (folded > 0 && ++s.absorbs % 10 == 1) {
+    const auto& x = s.filter.mean();
+    const auto& P = s.filter.covariance();
+    ctx_.log_line(JsonLine("gnss_filter").add("map", s.map_id).add("kf", below - 1).add("fixes", folded)
+                      .add("omega_rad", {x[0], x[1], x[2]}).add("rho_m", {x[3], x[4], x[5]}).add("scale", x[6])
+                      .add("sigma_yaw_rad", std::sqrt(P(2, 2))).add("sigma_h_m", std::sqrt(0.5 * (P(3, 3) + P(4, 4)))));
+  }
 }
 
-std::optional<Mat6<double>> GnssFusion::anchorCovariance(const Map& map, int ref_kf) {
+std::optional<BaFactorSource::AnchorPrior> GnssFusion::anchorPrior(const Map& map, int ref_kf) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (opt_.anchor_prior != GnssAnchorPrior::kFilter || maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return std::nullopt;
   if (ref_kf < 0 || ref_kf >= static_cast<int>(map.kfs.size())) return std::nullopt;
   MapState& s = maps_.back();
   const KeyFrame& K = map.kfs[ref_kf];
   const SE3d& T = K.state.T_W_B;
-  // Move the correction's reference to the anchor (ρ' = ρ + ω × (p_new - p_ref)), then add
-  // the drift the map accumulated while the anchors advanced to it (random walks).
-  // Nothing is stored unless finite: a bad anchor pose must not poison the filter for good.
+  // Move the correction's reference to the anchor, adding the drift the map accumulated while
+  // the anchors advanced to it. Nothing is stored unless finite: a bad anchor pose must not
+  // poison the filter for good.
   if (!T.translation().allFinite() || !T.so3().quaternion().coeffs().allFinite()) return std::nullopt;
-  Mat6<double> A = Mat6<double>::Identity();
-  A.bottomLeftCorner<3, 3>() = -SO3<double>::hat(T.translation() - s.p_ref_W);
-  Mat6<double> P = A * s.P_W * A.transpose();
-  if (K.t_ns > s.t_ref_ns) {
-    Vec6<double> q;
-    q << opt_.drift_tilt_rad, opt_.drift_tilt_rad, opt_.drift_yaw_rad, opt_.drift_h_m, opt_.drift_h_m, opt_.drift_v_m;
-    P += Mat6<double>((q.cwiseProduct(q) * seconds(K.t_ns - s.t_ref_ns)).asDiagonal());
-  }
-  P = 0.5 * (P + P.transpose());
-  if (!P.allFinite()) return std::nullopt;
-  s.P_W = P;
-  s.p_ref_W = T.translation();
-  s.t_ref_ns = std::max(s.t_ref_ns, K.t_ns);
-  // In the anchor's right perturbation (R Exp(δφ), t + R δt): δφ = Rᵀ ω, δt = Rᵀ ρ.
-  Mat6<double> B = Mat6<double>::Zero();
-  B.topLeftCorner<3, 3>() = T.so3().inverse().matrix();
-  B.bottomRightCorner<3, 3>() = B.topLeftCorner<3, 3>();
-  const Mat6<double> S = B * P * B.transpose();
-  return Mat6<double>(0.5 * (S + S.transpose()));
+  // The anchors are fixed slots, so their fixes are not in this BA's GNSS factors: they go
+  // into the filter first (each fix is in exactly one of the window or the prior).
+  if (ref_kf + 1 > s.absorbed_below) absorb(map, ref_kf + 1);
+  Eigen::Matrix<double, 7, 1> q;
+  q << opt_.drift_tilt_rad, opt_.drift_tilt_rad, opt_.drift_yaw_rad, opt_.drift_h_m, opt_.drift_h_m, opt_.drift_v_m, opt_.drift_scale;
+  if (!s.filter.moveReference(T.translation(), K.t_ns, q)) return std::nullopt;
+  s.ref_kf = ref_kf;
+  s.T_W_Bref_start = T;
+  AnchorPrior out;
+  s.filter.inBody(T.so3(), out.mean, out.cov);
+  return out;
 }
 
 bool GnssFusion::observesDrift(const Map& map) const {

@@ -10,6 +10,7 @@
 #include <mutex>
 #include <optional>
 #include "furrow/gnss/alignment.hpp"
+#include "furrow/gnss/correction_filter.hpp"
 #include "furrow/gnss/covariance.hpp"
 #include "furrow/gnss/enu.hpp"
 #include "local_mapping.hpp"
@@ -42,14 +43,19 @@ struct GnssOptions {
   double bias_walk_h_mps = 0.002, bias_walk_v_mps = 0.01;  // bias diffusion [m/√s]
   double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
   // The anchors of a local BA: held fixed (the paper), a fixed σ each (Tuning::anchor_sigma_*),
-  // or one rigid correction under a GNSS information filter (anchorCovariance).
+  // or one rigid correction under the prior of a filter of the fixes that left the window
+  // (anchorPrior; furrow/gnss/correction_filter.hpp).
   GnssAnchorPrior anchor_prior = GnssAnchorPrior::kFilter;
   // Drift of the stereo-inertial map that filter assumes, as random walks of the correction:
-  // horizontal, vertical [m/√s], yaw, roll/pitch [rad/√s].
-  double drift_h_m = 0.01, drift_v_m = 0.003, drift_yaw_rad = 2e-4, drift_tilt_rad = 2e-5;
+  // horizontal, vertical [m/√s], yaw, roll/pitch [rad/√s], and the odometry's scale error
+  // [1/√s] from an initial σ [-] (drift_scale 0: no scale in the correction). The map's yaw
+  // drifts at its gyro-z bias error (up to 9e-4 rad/s measured on the generated set) and its
+  // scale by 0.5-1 % per row; chosen on the six generated sequences (issue 7 note, session 9).
+  double drift_h_m = 0.01, drift_v_m = 0.003, drift_yaw_rad = 1e-3, drift_tilt_rad = 2e-5;
+  double drift_scale = 3e-4, initial_scale_sigma = 0.01;
   // The filter's initial σ as a fraction of the alignment fit's σ (gnss_fusion.cpp, tryAlign).
-  // Measured on the 20 s smoke sequence (ATE, vi 0.0085 m): 1 → 0.086 m, 0.1 → 0.012 m,
-  // 0.01 → 0.010 m; full length in the issue 7 note.
+  // Measured on the 20 s smoke sequence (ATE, vi 0.0085 m), with the filter of session 8 (no
+  // mean): 1 → 0.086 m, 0.1 → 0.012 m, 0.01 → 0.010 m.
   double filter_initial_sigma_scale = 0.01;
 };
 
@@ -68,7 +74,7 @@ class GnssFusion final : public BaFactorSource {
   void add(solver::Problem<double>& problem, const BaWindow& window) override;
   void finish(Map& map, solver::Problem<double>& problem) override;
   bool observesDrift(const Map& map) const override;
-  std::optional<Mat6<double>> anchorCovariance(const Map& map, int ref_kf) override;
+  std::optional<AnchorPrior> anchorPrior(const Map& map, int ref_kf) override;
 
   /// The geo-reference of a map, once aligned.
   struct GeoFrame {
@@ -101,13 +107,14 @@ class GnssFusion final : public BaFactorSource {
     TimeNs gated_since_ns = -1;  // keyframe time from which the newest fixes were all gated
     std::string last_refusal;
     std::size_t aligned_pairs = 0;  // pairs at the last (re)alignment
-    // Anchor filter: covariance of a rigid correction (Exp(ω) about p_ref_W, then +ρ) of the
-    // map's past, coordinates [ω; ρ] in W [rad, m], at keyframe time t_ref_ns; the fixes of
-    // keyframes below absorbed_below are in it.
-    Mat6<double> P_W = Mat6<double>::Zero();
-    Vec3<double> p_ref_W = Vec3<double>::Zero();
-    TimeNs t_ref_ns = 0;
+    // Anchor filter: the rigid correction that the fixes of the map's past (keyframes below
+    // absorbed_below) ask of its current estimate (furrow/gnss/correction_filter.hpp).
+    // ref_kf / T_W_Bref_start: the reference anchor of the BA in flight and its pose before it.
+    gnss::RigidCorrectionFilter<double> filter;
+    int ref_kf = -1;
+    SE3d T_W_Bref_start;
     int absorbed_below = 0;
+    int absorbs = 0;  // folds into the filter (its log line every 10th)
   };
   struct Item {
     int kf, index;

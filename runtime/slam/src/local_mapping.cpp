@@ -234,7 +234,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   int imu_stage = 0;
   bool soft_anchors = false;
   int ref_anchor = -1;                  // slot of the reference anchor (soft anchors)
-  std::optional<Mat6<double>> anchor_cov;  // its prior: one rigid correction of all anchors
+  std::optional<BaFactorSource::AnchorPrior> anchor_prior;  // one rigid correction of all anchors
   {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     const Map& m = *ctx_.maps[map_id];
@@ -291,7 +291,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       // The reference anchor: the keyframe before the window (with first == 0 nothing is fixed).
       if (soft_anchors && first > 0) {
         ref_anchor = slot_of.at(first - 1);
-        anchor_cov = factors_->anchorCovariance(m, first - 1);
+        anchor_prior = factors_->anchorPrior(m, first - 1);
       }
     }
   }
@@ -328,22 +328,25 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   }
   std::optional<Mat6<double>> anchor_sqrt_info;
   bool anchor_velocity_free = false;
-  if (soft_anchors && anchor_cov) {
+  if (soft_anchors && anchor_prior) {
     try {
-      anchor_sqrt_info = solver::Gaussian<double, 6>::fromCovariance(*anchor_cov).sqrtInformation();
+      anchor_sqrt_info = solver::Gaussian<double, 6>::fromCovariance(anchor_prior->cov).sqrtInformation();
     } catch (const Error& e) {  // not positive definite: this BA falls back to the fixed-σ anchors
       ctx_.log_line(JsonLine("anchor_prior_refused").add("map", map_id).add("kf", last).add("what", e.what()));
     }
   }
   if (soft_anchors && anchor_sqrt_info) {
     // The anchors move together, as one rigid correction of the map's past (stiff relative
-    // poses to the reference anchor) under the source's prior (a GNSS information filter).
+    // poses to the reference anchor), under the source's prior: the correction its filter of
+    // the fixes that left the window still asks for (mean) and how well it knows it.
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
     const Mat6<double> Lr = poseSqrtInfo(kRigidSigmaRad, kRigidSigmaM);
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free && static_cast<int>(s) != ref_anchor)
         P.addResidual(residuals::RelativePose<double>(T_ref_inv * slots[s].st.T_W_B), {b_pose[ref_anchor], b_pose[s]}, Lr);
-    P.addResidual(residuals::PosePrior<double>(slots[ref_anchor].st.T_W_B), {b_pose[ref_anchor]}, *anchor_sqrt_info);
+    const SE3d& T_ref = slots[ref_anchor].st.T_W_B;
+    const Vec6<double>& c = anchor_prior->mean;  // the prior's centre: T_ref ⊕ c
+    P.addResidual(residuals::PosePrior<double>(T_ref.plus(c)), {b_pose[ref_anchor]}, *anchor_sqrt_info);
     // The reference anchor's velocity turns with its attitude: held fixed in W, it would
     // disagree by |v| δψ with an anchor turned by δψ, and the inertial factor into the window
     // would resist the correction. Free under a loose prior at its estimate.

@@ -36,12 +36,18 @@ class BaFactorSource {
   /// the keyframes anchoring the window are then held by a prior instead of fixed (under the
   /// context lock, after `collect`).
   virtual bool observesDrift(const Map& map) const = 0;
-  /// With `observesDrift`: the covariance of one rigid correction of all the anchoring
-  /// keyframes, in the right-perturbation coordinates [δφ; δt] (rad, m) of the anchor
-  /// `ref_kf` (solver/problem.hpp's pose ⊕). The BA then holds the anchors together and puts
-  /// this prior on `ref_kf`; nullopt: each anchor gets the fixed-σ prior of the Tuning. Under
-  /// the context lock, after `collect`, once per BA (it advances the source's own filter).
-  virtual std::optional<Mat6<double>> anchorCovariance(const Map&, int /*ref_kf*/) { return std::nullopt; }
+  /// With `observesDrift`: the source's prior on one rigid correction of all the anchoring
+  /// keyframes, in the right-perturbation coordinates [δφ; δt] (rad, m) of the anchor `ref_kf`
+  /// (solver/problem.hpp's pose ⊕): the correction's mean (the anchor should move to
+  /// T_W_ref ⊕ mean) and covariance. The BA then holds the anchors together and puts this
+  /// prior on `ref_kf`; nullopt: each anchor gets the fixed-σ prior of the Tuning. Under the
+  /// context lock, after `collect`, once per BA (it advances the source's own filter, which
+  /// `finish` then tells how far the BA moved the anchor).
+  struct AnchorPrior {
+    Vec6<double> mean = Vec6<double>::Zero();
+    Mat6<double> cov = Mat6<double>::Identity();
+  };
+  virtual std::optional<AnchorPrior> anchorPrior(const Map&, int /*ref_kf*/) { return std::nullopt; }
 };
 
 class LocalMapper {

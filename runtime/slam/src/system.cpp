@@ -77,6 +77,7 @@ struct System::Impl {
       go.drift_v_m = rig.gnss_drift_v_m;
       go.drift_yaw_rad = rig.gnss_drift_yaw_rad;
       go.drift_tilt_rad = rig.gnss_drift_tilt_rad;
+      go.drift_scale = rig.gnss_drift_scale;
       tight = std::make_unique<detail::GnssFusion>(ctx, go);
       mapper.setFactorSource(tight.get());
       mapper.on_keyframe = [this](detail::Map& m, int kf) { tight->onKeyframe(m, kf); };

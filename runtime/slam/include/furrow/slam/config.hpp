@@ -43,9 +43,10 @@
 /// | `GNSS.align_max_yaw_std_deg` | deg | 0.5 | align only once yaw is known to this |
 /// | `GNSS.realign_growth` | – | 0 | 0: R_A0W held after the first fit (the paper); g ≥ 1.05: refit R_A0W and the origin on all pairs whenever their number has grown by the factor g |
 /// | `GNSS.bias_state` | – | 0 | 1: estimate a random-walk GNSS bias in the local BA |
-/// | `GNSS.anchor_prior` | – | filter | tight: how the keyframes anchoring a local BA are held once GNSS is aligned: `held` (fixed, the paper), `fixed` (a prior of fixed σ on each), `filter` (one rigid correction of all of them under the covariance of a GNSS information filter) |
+/// | `GNSS.anchor_prior` | – | filter | tight: how the keyframes anchoring a local BA are held once GNSS is aligned: `held` (fixed, the paper), `fixed` (a prior of fixed σ on each), `filter` (one correction of all of them under the mean and covariance of a filter of the fixes that left the window, `furrow/gnss/correction_filter.hpp`) |
 /// | `GNSS.drift_h_m_per_sqrt_s` / `drift_v_m_per_sqrt_s` | m/√s | 0.01 / 0.003 | `filter`: horizontal / vertical random walk of the map's drift |
-/// | `GNSS.drift_yaw_rad_per_sqrt_s` / `drift_tilt_rad_per_sqrt_s` | rad/√s | 2e-4 / 2e-5 | `filter`: yaw / roll-pitch random walk of the map's drift |
+/// | `GNSS.drift_yaw_rad_per_sqrt_s` / `drift_tilt_rad_per_sqrt_s` | rad/√s | 1e-3 / 2e-5 | `filter`: yaw / roll-pitch random walk of the map's drift |
+/// | `GNSS.drift_scale_per_sqrt_s` | 1/√s | 3e-4 | `filter`: random walk of the map's odometry scale error (initial σ 1 %); 0: no scale in the correction |
 /// | `Clock.cam_offset_ns` | ns | 0 | camera stamp minus IMU-clock time (subtracted) |
 /// | `Clock.gnss_offset_ns` | ns | 0 | GNSS stamp minus IMU-clock time, e.g. latency (subtracted) |
 /// | `LocalBA.window` | keyframes | 10 | keyframes optimised in the local inertial BA |
@@ -81,7 +82,7 @@ struct OrbParams {
 enum class GnssAnchorPrior {
   kHeld,        ///< `held`: fixed, as in ORB-SLAM3 and the paper (GNSS moves only the window)
   kFixedSigma,  ///< `fixed`: a prior of fixed σ at each anchor's estimate
-  kFilter,      ///< `filter`: one rigid correction of all anchors, under a GNSS information filter
+  kFilter,      ///< `filter`: one rigid correction of all anchors, under the prior of a filter of the fixes that left the window
 };
 
 struct RigConfig {
@@ -117,7 +118,8 @@ struct RigConfig {
   GnssAnchorPrior gnss_anchor_prior = GnssAnchorPrior::kFilter;
   /// Drift rates of the stereo-inertial map the anchor filter assumes (`GNSS.drift_*`):
   /// horizontal, vertical [m/√s], yaw, tilt [rad/√s].
-  double gnss_drift_h_m = 0.01, gnss_drift_v_m = 0.003, gnss_drift_yaw_rad = 2e-4, gnss_drift_tilt_rad = 2e-5;
+  double gnss_drift_h_m = 0.01, gnss_drift_v_m = 0.003, gnss_drift_yaw_rad = 1e-3, gnss_drift_tilt_rad = 2e-5;
+  double gnss_drift_scale = 3e-4;  ///< odometry scale random walk [1/√s]; 0: no scale state
   // Time offsets of the sensors against the IMU clock (stamp - true time) [ns]
   TimeNs cam_time_offset_ns = 0;
   TimeNs gnss_time_offset_ns = 0;

@@ -1,0 +1,169 @@
+#pragma once
+/// @file
+/// The GNSS information about a map's past, kept for a sliding-window BA once the keyframes that
+/// carried the fixes have left the window: a Gaussian on one rigid correction of the map's past
+/// relative to its current estimate (a linearised marginal prior reduced to the 7 dof that the
+/// past's fixes observe beyond the visual-inertial shape: rotation, translation and scale).
+///
+/// Correction c = [ω; ρ; s] ∈ R⁷ in world coordinates [rad, m, -] about the reference point p_ref:
+///   p ↦ p + ω × (p - p_ref) + s (p - p_ref) + ρ   (first order of (1 + s) Exp(ω) about p_ref, then + ρ).
+/// A fix z in frame A (ENU) predicted as h(p) = R_A_W (p - p_W_A) + b has the residual
+///   r(c) = z - h(p ⊕ c) ≈ r + J c,  J = d r / d c = -R_A_W [-[p - p_ref]×, I, p - p_ref],
+/// and each fix is folded in once, as the measurement r = -J c + n, n ~ N(0, Σ_z / w) (w: the
+/// robust kernel's weight), by the Kalman update (H = -J, Joseph form):
+///   S = J P Jᵀ + Σ_z / w,  K = P Hᵀ S⁻¹,  c' = c + K (r + J c),  P' = (I - K H) P (I - K H)ᵀ + K Σ_z/w Kᵀ,
+/// which for a linear model equals the batch Gauss-Newton step on prior and fixes, and needs no
+/// inverse of P (a state may be held: zero variance).
+/// The mean is what the past's fixes still ask of the current estimate: when the BA moves the
+/// map by Δ, `applied(Δ)` takes it off (c ← c - Δ), so the past keeps pulling towards its fixes
+/// instead of only resisting motion.
+///
+/// Moving the reference point p_ref → p_new is a change of coordinates (ρ' = ρ + ω × d + s d,
+/// d = p_new - p_ref), which also turns a yaw or scale error into the position error it causes
+/// ahead: a stereo-inertial map's drift in a field is mostly yaw (cross-track) and scale of the
+/// odometry (along-track, about 0.5-1 % per row measured: issue 7 note). Between keyframes the
+/// map drifts: a random walk Q·dt, Q = diag(q²) for [ω_x, ω_y, ω_z, ρ_x, ρ_y, ρ_z, s].
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <span>
+
+#include "furrow/common/types.hpp"
+#include "furrow/lie/se3.hpp"
+#include "furrow/lie/so3.hpp"
+
+namespace furrow::gnss {
+
+/// One fix's term: the antenna position at the current estimate, the residual and its weight.
+template <typename T>
+struct CorrectionTerm {
+  Vec3<T> p_W;              ///< antenna position predicted by the map [m]
+  Vec3<T> r_A;              ///< residual z - h(p_W) in A [m]
+  Mat3<T> info_A;           ///< Σ_z⁻¹ in A [1/m²]
+  T weight = T(1);          ///< robust-kernel weight at r (0: nothing)
+};
+
+/// Mean and covariance of a correction (rotation, translation, scale) of a map's past (see the
+/// file comment).
+template <typename T>
+class RigidCorrectionFilter {
+ public:
+  static constexpr int kDim = 7;  ///< [ω (3), ρ (3), s]
+  using Vec6T = Vec6<T>;
+  using Mat6T = Mat6<T>;
+  using State = Eigen::Matrix<T, kDim, 1>;
+  using Cov = Eigen::Matrix<T, kDim, kDim>;
+
+  /// Starts at mean 0 and covariance `P0` [rad², m², -] about `p_ref_W` at `t_ns`.
+  void reset(const Vec3<T>& p_ref_W, const Cov& P0, std::int64_t t_ns) {
+    c_.setZero();
+    P_ = P0;
+    p_ref_ = p_ref_W;
+    t_ref_ns_ = t_ns;
+  }
+
+  /// The correction c = [ω; ρ; s] [rad, m, -] and its covariance.
+  const State& mean() const { return c_; }
+  const Cov& covariance() const { return P_; }
+  const Vec3<T>& reference() const { return p_ref_; }
+  std::int64_t referenceTime() const { return t_ref_ns_; }
+
+  /// d r / d c of a fix predicted at `p_W` (r = z - R_A_W (p - p_W_A) - b).
+  static Mat<T, 3, kDim> jacobian(const Vec3<T>& p_W, const Vec3<T>& p_ref_W, const SO3<T>& R_A_W) {
+    Mat<T, 3, kDim> J;
+    J.template leftCols<3>() = R_A_W.matrix() * SO3<T>::hat(p_W - p_ref_W);
+    J.template middleCols<3>(3) = -R_A_W.matrix();
+    J.col(6) = -(R_A_W * Vec3<T>(p_W - p_ref_W));
+    return J;
+  }
+
+  /// The correction that maps pose `before` to `after` about before's position:
+  /// [Log(R_after R_beforeᵀ); t_after - t_before].
+  static Vec6T between(const SE3<T>& before, const SE3<T>& after) {
+    Vec6T d;
+    d << (after.so3() * before.so3().inverse()).log(), after.translation() - before.translation();
+    return d;
+  }
+
+  /// Folds in fixes (each once). Terms with a zero weight, non-finite values or a singular
+  /// information are skipped, as is an update that would not be finite. Returns the number
+  /// folded in.
+  int absorb(std::span<const CorrectionTerm<T>> terms, const SO3<T>& R_A_W) {
+    int n = 0;
+    for (const CorrectionTerm<T>& t : terms) {
+      if (!(t.weight > T(0)) || !t.p_W.allFinite() || !t.r_A.allFinite() || !t.info_A.allFinite()) continue;
+      const Eigen::LDLT<Mat3<T>> info(t.info_A);
+      if (info.info() != Eigen::Success || !(info.vectorD().array() > T(0)).all()) continue;
+      const Mat3<T> R_n = info.solve(Mat3<T>::Identity()) / t.weight;  // Σ_z / w
+      const Mat<T, 3, kDim> H = -jacobian(t.p_W, p_ref_, R_A_W);
+      const Mat3<T> S = H * P_ * H.transpose() + R_n;
+      const Eigen::LDLT<Mat3<T>> S_ldlt(S);
+      if (S_ldlt.info() != Eigen::Success || !(S_ldlt.vectorD().array() > T(0)).all()) continue;
+      const Mat<T, kDim, 3> K = S_ldlt.solve(H * P_).transpose();  // P Hᵀ S⁻¹ (P, S symmetric)
+      const State c = c_ + K * Vec3<T>(t.r_A - H * c_);              // innovation r + J c
+      const Cov IKH = Cov::Identity() - K * H;
+      Cov P = IKH * P_ * IKH.transpose() + K * R_n * K.transpose();
+      P = T(0.5) * (P + P.transpose());
+      if (!c.allFinite() || !P.allFinite()) continue;
+      c_ = c;
+      P_ = P;
+      ++n;
+    }
+    return n;
+  }
+
+  /// The map's past was moved rigidly by `delta` = [ω; ρ] (about the reference point): that
+  /// much of the correction is done (c ← c - Δ).
+  void applied(const Vec6T& delta) {
+    if (delta.allFinite()) c_.template head<6>() -= delta;
+  }
+
+  /// The map was moved to the fixes by other means (a BA that used them again): the mean is
+  /// stale and goes; the covariance stays.
+  void clearMean() { c_.setZero(); }
+
+  /// Moves the reference point to `p_new_W` (same correction, other coordinates:
+  /// ρ' = ρ + ω × d + s d, d = p_new - p_ref) and the reference time to `t_ns`, adding the drift
+  /// since, diag(q²)·dt with `q_per_sqrt_s` [rad/√s ×3, m/√s ×3, 1/√s]. Time never goes back.
+  /// Returns false (and leaves the filter) when the result is not finite.
+  bool moveReference(const Vec3<T>& p_new_W, std::int64_t t_ns, const State& q_per_sqrt_s) {
+    const Vec3<T> d = p_new_W - p_ref_;
+    Cov A = Cov::Identity();
+    A.template block<3, 3>(3, 0) = -SO3<T>::hat(d);
+    A.template block<3, 1>(3, 6) = d;
+    Cov P = A * P_ * A.transpose();
+    const State c = A * c_;
+    if (t_ns > t_ref_ns_) {
+      const T dt = static_cast<T>(static_cast<double>(t_ns - t_ref_ns_) * 1e-9);
+      P += Cov((q_per_sqrt_s.cwiseProduct(q_per_sqrt_s) * dt).asDiagonal());
+    }
+    P = T(0.5) * (P + P.transpose());
+    if (!P.allFinite() || !c.allFinite() || !p_new_W.allFinite()) return false;
+    P_ = P;
+    c_ = c;
+    p_ref_ = p_new_W;
+    if (t_ns > t_ref_ns_) t_ref_ns_ = t_ns;
+    return true;
+  }
+
+  /// The correction at the reference point (ω, ρ; the scale moves only points away from it) as
+  /// a prior on a pose there (precondition: its position is the reference point), in its right-perturbation
+  /// coordinates (R Exp(δφ), t + R δt): δφ = Rᵀ ω, δt = Rᵀ ρ. `mean` is the δ the pose should
+  /// move by, `cov` its covariance.
+  void inBody(const SO3<T>& R_W_B, Vec6T& mean, Mat6T& cov) const {
+    Mat6T B = Mat6T::Zero();
+    B.template topLeftCorner<3, 3>() = R_W_B.inverse().matrix();
+    B.template bottomRightCorner<3, 3>() = B.template topLeftCorner<3, 3>();
+    mean = B * c_.template head<6>();
+    const Mat6T S = B * P_.template topLeftCorner<6, 6>() * B.transpose();
+    cov = T(0.5) * (S + S.transpose());
+  }
+
+ private:
+  State c_ = State::Zero();
+  Cov P_ = Cov::Identity();
+  Vec3<T> p_ref_ = Vec3<T>::Zero();
+  std::int64_t t_ref_ns_ = 0;
+};
+
+}  // namespace furrow::gnss
