@@ -4,8 +4,10 @@
 // associated fix after IMU initialisation, aligned to W by Umeyama on the first fixes, and
 // added to the local inertial BA as the core's GNSS position factor with a robust kernel.
 // Beyond the paper: receiver-quality gate, covariance floor, χ² gating of innovations against
-// the current estimate (reopened after 30 s of rejections), an
-// optional random-walk GNSS bias state, and re-anchoring on every new map.
+// the current estimate (reopened after 30 s of rejections), an optional random-walk GNSS bias
+// state, re-anchoring on every new map, and the anchors of the window under the prior of a
+// filter of the fixes that left it (a correction of the map's past: rotation, translation,
+// odometry scale).
 #include <deque>
 #include <mutex>
 #include <optional>
@@ -107,8 +109,9 @@ class GnssFusion final : public BaFactorSource {
     TimeNs gated_since_ns = -1;  // keyframe time from which the newest fixes were all gated
     std::string last_refusal;
     std::size_t aligned_pairs = 0;  // pairs at the last (re)alignment
-    // Anchor filter: the rigid correction that the fixes of the map's past (keyframes below
-    // absorbed_below) ask of its current estimate (furrow/gnss/correction_filter.hpp).
+    // Anchor filter: the correction (rotation, translation, odometry scale) that the fixes of
+    // the map's past (keyframes below absorbed_below) ask of its current estimate
+    // (furrow/gnss/correction_filter.hpp).
     // ref_kf / T_W_Bref_start: the reference anchor of the BA in flight and its pose before it.
     gnss::RigidCorrectionFilter<double> filter;
     int ref_kf = -1;
