@@ -4,7 +4,9 @@
 // at the reference point itself; recovery of a known correction from noise-free fixes; sequential
 // folding equal to one batch; the mean taken off by an applied move; a change of reference that
 // changes coordinates only, and time adds the drift; the prior in a pose's right-perturbation
-// coordinates; a consistent covariance on noisy fixes (NEES); bad terms skipped.
+// coordinates; a consistent covariance on noisy fixes (NEES); bad terms skipped; the receiver's
+// bias: its Gauss-Markov step, the prior given the bias (Schur complement), and a bias told apart
+// from the map's drift by its dynamics.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -28,6 +30,15 @@ using State = typename gnss::RigidCorrectionFilter<T>::State;
 template <typename T>
 using Cov = typename gnss::RigidCorrectionFilter<T>::Cov;
 constexpr int kDim = gnss::RigidCorrectionFilter<double>::kDim;
+constexpr int kBias = gnss::RigidCorrectionFilter<double>::kBias;
+
+// The correction alone: the bias held at 0 (zero variance), as with GNSS.bias_state 0.
+template <typename T>
+Cov<T> heldBias(Cov<T> P) {
+  P.template rightCols<3>().setZero();
+  P.template bottomRows<3>().setZero();
+  return P;
+}
 
 // The exact correction of a point: p ↦ (1 + s) Exp(ω)(p - p_ref) + p_ref + ρ.
 template <typename T>
@@ -55,7 +66,9 @@ TEMPLATE_TEST_CASE("correction filter: the Jacobian of a fix's residual against 
   const Vec3<T> z = randomVec<T, 3>(10.0);
   const Vec3<T> p_ref(T(12), T(4), T(0.3));
   for (const Vec3<T>& p : {Vec3<T>(T(20), T(-7), T(1.2)), p_ref}) {  // generic; at the reference (no lever)
-    auto r = [&](const State<T>& c) { return Vec3<T>(z - R_A_W * (corrected<T>(p, p_ref, c) - p_W_A)); };
+    auto r = [&](const State<T>& c) {
+      return Vec3<T>(z - R_A_W * (corrected<T>(p, p_ref, c) - p_W_A) - Vec3<T>(c.template tail<3>()));
+    };
     const auto J_num = numericJacobian<T, kDim>(r);
     const Mat<T, 3, kDim> J = gnss::RigidCorrectionFilter<T>::jacobian(p, p_ref, R_A_W);
     CHECK(relErr(J, J_num) < jacTol<T>());
@@ -70,7 +83,7 @@ TEMPLATE_TEST_CASE("correction filter: recovers a known correction from noise-fr
   const std::vector<Vec3<T>> p = path<T>(200);
   const Vec3<T> p_ref = p[120];
   State<T> c_true;
-  c_true << T(2e-4), T(-1e-4), T(3e-3), T(0.4), T(-0.25), T(0.1), T(0.008);  // small tilt, 0.17° yaw, dm, 0.8 %
+  c_true << T(2e-4), T(-1e-4), T(3e-3), T(0.4), T(-0.25), T(0.1), T(0.008), T(0), T(0), T(0);  // small tilt, 0.17° yaw, dm, 0.8 %
   std::vector<gnss::CorrectionTerm<T>> terms;
   for (const auto& q : p) {
     gnss::CorrectionTerm<T> t;
@@ -80,7 +93,7 @@ TEMPLATE_TEST_CASE("correction filter: recovers a known correction from noise-fr
     terms.push_back(t);
   }
   gnss::RigidCorrectionFilter<T> f;
-  f.reset(p_ref, Cov<T>::Identity(), 0);  // σ 1 rad, 1 m, 1: 1/800 of the fixes' information
+  f.reset(p_ref, heldBias<T>(Cov<T>::Identity()), 0);  // σ 1 rad, 1 m, 1: 1/800 of the fixes' information
   REQUIRE(f.absorb(terms, R_A_W) == 200);
   // First order in ω and s: the exact model differs by about |ω|(|ω| + s)·60 m ≈ 2e-3 m.
   // ω in mrad, so that the comparison is relative (relErr is absolute below 1).
@@ -169,7 +182,7 @@ TEMPLATE_TEST_CASE("correction filter: an applied move is taken off the mean; a 
   const Cov<T> P1 = f.covariance();
   const State<T> c1 = f.mean();
   State<T> qd;
-  qd << T(1e-5), T(1e-5), T(2e-4), T(0.01), T(0.01), T(0.003), T(1e-3);
+  qd << T(1e-5), T(1e-5), T(2e-4), T(0.01), T(0.01), T(0.003), T(1e-3), T(0.02), T(0.02), T(0.05);  // bias: a random walk
   REQUIRE(f.moveReference(f.reference(), 5'000'000'000, qd));  // 4 s later
   const Cov<T> Q = Cov<T>(qd.cwiseProduct(qd).asDiagonal()) * T(4);
   CHECK(relErr(Cov<T>((f.covariance() - P1) * T(1e4)), Cov<T>(Q * T(1e4))) < tol * 100);
@@ -250,7 +263,7 @@ TEST_CASE("correction filter: the covariance is consistent with the error on noi
   const int trials = 300;
   for (int k = 0; k < trials; ++k) {
     State<double> c_true;
-    c_true << 1e-4 * nd(gen), 1e-4 * nd(gen), 2e-3 * nd(gen), 0.3 * nd(gen), 0.3 * nd(gen), 0.5 * nd(gen), 0.005 * nd(gen);
+    c_true << 1e-4 * nd(gen), 1e-4 * nd(gen), 2e-3 * nd(gen), 0.3 * nd(gen), 0.3 * nd(gen), 0.5 * nd(gen), 0.005 * nd(gen), 0, 0, 0;
     const Vec3<double> p_ref = p[100];
     std::vector<gnss::CorrectionTerm<double>> terms;
     for (const auto& q : p) {
@@ -262,11 +275,11 @@ TEST_CASE("correction filter: the covariance is consistent with the error on noi
       terms.push_back({q, Vec3<double>(-J * c_true + noise), info, 1.0});
     }
     gnss::RigidCorrectionFilter<double> f;
-    const Cov<double> P0 = Cov<double>::Identity() * 1e6;
+    const Cov<double> P0 = heldBias<double>(Cov<double>::Identity() * 1e6);  // no bias: the 7 dof
     f.reset(p_ref, P0, 0);
     REQUIRE(f.absorb(terms, R_A_W) == 150);
-    const State<double> e = f.mean() - c_true;
-    nees += e.dot(f.covariance().ldlt().solve(e));
+    const Eigen::Matrix<double, 7, 1> e = (f.mean() - c_true).head<7>();
+    nees += e.dot(f.covariance().topLeftCorner<7, 7>().ldlt().solve(e));
   }
   nees /= trials;
   CHECK(nees > 6.3);
@@ -303,4 +316,124 @@ TEMPLATE_TEST_CASE("correction filter: bad terms are skipped and a bad reference
   CHECK(f.reference().allFinite());
   CHECK_FALSE(f.moveReference(Vec3<T>::Zero(), 1, State<T>::Constant(std::numeric_limits<T>::infinity())));
   CHECK(f.covariance().allFinite());
+}
+
+TEMPLATE_TEST_CASE("correction filter: the bias's Gauss-Markov step and its stationary sigma", "[gnss]", float, double) {
+  using T = TestType;
+  const double tol = std::is_same_v<T, float> ? 1e-5 : 1e-12;
+  gnss::RigidCorrectionFilter<T> f;
+  f.setBiasCorrelationTime(T(20));
+  Cov<T> P0 = Cov<T>::Identity() * T(0.01);
+  P0.template bottomRightCorner<3, 3>() = Mat3<T>::Identity() * T(0.04);
+  f.reset(Vec3<T>::Zero(), P0, 0);
+  // A bias seen by fixes of a constant offset with the correction held.
+  std::vector<gnss::CorrectionTerm<T>> terms;
+  for (int i = 0; i < 20; ++i) terms.push_back({Vec3<T>::Zero(), Vec3<T>(T(0.3), T(-0.2), T(0.5)), Mat3<T>::Identity() * T(4), T(1)});
+  REQUIRE(f.absorb(terms, SO3<T>()) == 20);
+  const Vec3<T> b0 = f.bias();
+  const Mat3<T> Pb0 = f.biasCovariance();
+  const Eigen::Matrix<T, 7, 7> Pc0 = f.covariance().template topLeftCorner<7, 7>();
+  REQUIRE(b0.norm() > T(0.1));
+  State<T> q = State<T>::Zero();
+  q.template tail<3>() = Vec3<T>(T(0.1), T(0.1), T(0.2));  // stationary σ = q √(τ/2): 0.316, 0.632 m
+  REQUIRE(f.moveReference(Vec3<T>::Zero(), 5'000'000'000, q));  // 5 s: φ = exp(-1/4)
+  const T phi = std::exp(T(-0.25));
+  CHECK(relErr(f.bias(), Vec3<T>(b0 * phi)) < tol);
+  const Mat3<T> Q = Mat3<T>(q.template tail<3>().cwiseProduct(q.template tail<3>()).asDiagonal()) * (T(10) * (T(1) - phi * phi));
+  CHECK(relErr(Mat3<T>(f.biasCovariance() * T(100)), Mat3<T>((phi * phi * Pb0 + Q) * T(100))) < tol * 100);
+  // The correction's own drift is untouched (q = 0 there).
+  CHECK(relErr(Eigen::Matrix<T, 7, 7>(f.covariance().template topLeftCorner<7, 7>()), Pc0) < tol);
+  // Long after: the mean returns to 0, the variance to the stationary σ², whatever came before.
+  REQUIRE(f.moveReference(Vec3<T>::Zero(), 2'000'000'000'000LL, q));
+  CHECK(f.bias().norm() < T(1e-6));
+  CHECK(double(f.biasCovariance()(0, 0)) == Approx(0.1).epsilon(1e-4));
+  CHECK(double(f.biasCovariance()(2, 2)) == Approx(0.4).epsilon(1e-4));
+  // Without a correlation time the bias is a random walk: q²·dt.
+  gnss::RigidCorrectionFilter<T> g;
+  g.reset(Vec3<T>::Zero(), P0, 0);
+  REQUIRE(g.moveReference(Vec3<T>::Zero(), 4'000'000'000, q));
+  CHECK(double(g.biasCovariance()(2, 2)) == Approx(0.04 + 0.04 * 4).epsilon(1e-5));
+}
+
+TEMPLATE_TEST_CASE("correction filter: the anchor prior given the bias is the Schur complement", "[gnss]", float, double) {
+  using T = TestType;
+  Cov<T> P0 = Cov<T>::Identity() * T(0.01);
+  P0.template bottomRightCorner<3, 3>() = Mat3<T>::Identity() * T(0.25);
+  P0(3, kBias) = P0(kBias, 3) = T(-0.03);  // ρ_x and b_x: seen together, known mostly as a sum
+  P0(5, kBias + 2) = P0(kBias + 2, 5) = T(0.02);
+  gnss::RigidCorrectionFilter<T> f;
+  f.reset(Vec3<T>::Zero(), P0, 0);
+  const SO3<T> R = SO3<T>::exp(Vec3<T>(T(0.1), T(0), T(0.8)));
+  Vec6<T> m;
+  Mat6<T> S;
+  f.inBody(R, m, S);
+  using Mat6T = Mat6<T>;
+  const Mat6T P_cc = P0.template topLeftCorner<6, 6>();
+  const Mat<T, 6, 3> P_cb = P0.template block<6, 3>(0, kBias);
+  const Mat3<T> P_bb = P0.template bottomRightCorner<3, 3>();
+  const Mat6T schur = P_cc - P_cb * P_bb.inverse() * P_cb.transpose();
+  Mat6T B = Mat6T::Zero();
+  B.template topLeftCorner<3, 3>() = R.inverse().matrix();
+  B.template bottomRightCorner<3, 3>() = B.template topLeftCorner<3, 3>();
+  CHECK(relErr(Mat6T(S * T(100)), Mat6T(B * schur * B.transpose() * T(100))) < (std::is_same_v<T, float> ? 1e-4 : 1e-10));
+  CHECK(S(3, 3) + S(4, 4) + S(5, 5) < P_cc(3, 3) + P_cc(4, 4) + P_cc(5, 5));  // knowing b, ρ is known better
+}
+
+TEST_CASE("correction filter: a Gauss-Markov bias is told apart from the map's drift", "[gnss]") {
+  // A map without drift (the truth) seen by a receiver whose error is a Gauss-Markov bias (σ 0.5
+  // m, τ 30 s) plus white noise (σ 0.3 m), 5 fixes/s for 300 s along a row. The filter moves its
+  // reference with the newest fix and assumes a small drift (0.003 m/√s). Without a bias state
+  // its translation follows the receiver's bias; with one it stays nearer the truth (0).
+  std::mt19937 gen(11);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  const double tau = 30, sb = 0.5, sw = 0.3, dt = 0.2;
+  const int n = 1500;
+  std::vector<Vec3<double>> b(n), z(n), p(n);
+  Vec3<double> bk(sb * nd(gen), sb * nd(gen), sb * nd(gen));
+  const double phi = std::exp(-dt / tau);
+  for (int i = 0; i < n; ++i) {
+    bk = phi * bk + sb * std::sqrt(1 - phi * phi) * Vec3<double>(nd(gen), nd(gen), nd(gen));
+    b[i] = bk;
+    p[i] = Vec3<double>(0.6 * dt * i, 0, 0);
+    z[i] = bk + sw * Vec3<double>(nd(gen), nd(gen), nd(gen));  // r = z - h(p) with the true map
+  }
+  auto run = [&](bool with_bias, double& rho_rms, double& bias_err_rms) {
+    gnss::RigidCorrectionFilter<double> f;
+    Cov<double> P0 = Cov<double>::Identity() * 1e-4;
+    P0(6, 6) = 0;
+    State<double> q = State<double>::Zero();
+    q.segment<3>(3).setConstant(0.003);
+    if (with_bias) {
+      f.setBiasCorrelationTime(tau);
+      P0.bottomRightCorner<3, 3>() = Mat3<double>::Identity() * sb * sb;
+      q.tail<3>().setConstant(sb * std::sqrt(2 / tau));
+    } else {
+      P0 = heldBias<double>(P0);
+    }
+    f.reset(p[0], P0, 0);
+    double s_rho = 0, s_b = 0;
+    for (int i = 0; i < n; ++i) {
+      REQUIRE(f.moveReference(p[i], static_cast<std::int64_t>(i * dt * 1e9), q));
+      std::vector<gnss::CorrectionTerm<double>> t{{p[i], z[i], Mat3<double>::Identity() / (sw * sw + sb * sb * !with_bias), 1.0}};
+      REQUIRE(f.absorb(t, SO3<double>()) == 1);
+      if (i < n / 5) continue;  // after the start
+      s_rho += f.mean().segment<3>(3).squaredNorm();
+      s_b += (f.bias() - b[i]).squaredNorm();
+    }
+    rho_rms = std::sqrt(s_rho / (n - n / 5));
+    bias_err_rms = std::sqrt(s_b / (n - n / 5));
+  };
+  double rho_without = 0, rho_with = 0, b_without = 0, b_with = 0;
+  run(false, rho_without, b_without);
+  run(true, rho_with, b_with);
+  double b_rms = 0;
+  for (int i = n / 5; i < n; ++i) b_rms += b[i].squaredNorm();
+  b_rms = std::sqrt(b_rms / (n - n / 5));
+  INFO("bias rms " << b_rms << ", rho rms without bias state " << rho_without << ", with " << rho_with << "; bias error with "
+                   << b_with);
+  CHECK(rho_without > 0.4 * b_rms);   // follows the receiver
+  // Measured (seed 11): bias 0.71 m RMS, ρ 0.41 m without the bias state, 0.25 m with it. The
+  // bias averages out only over several τ, so some of it stays in ρ.
+  CHECK(rho_with < 0.75 * rho_without);
+  CHECK(b_with < 0.6 * b_rms);        // the bias is tracked
 }

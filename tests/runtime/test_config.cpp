@@ -111,4 +111,19 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
                     Catch::Contains("GNSS.drift_scale_per_sqrt_s"));
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("scale_nan", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_scale_per_sqrt_s: .nan")),
                     Catch::Contains("GNSS.drift_scale_per_sqrt_s"));
+  // The receiver's bias state: its model, and only in the anchor filter.
+  {
+    const auto b = slam::loadRigConfig(variant("bias_on", "Camera.fps: 15",
+                                               "Camera.fps: 15\nGNSS.bias_state: 1\nGNSS.bias_sigma_h_m: 0.4\nGNSS.bias_sigma_v_m: 2\nGNSS.bias_tau_s: 90"));
+    CHECK(b.gnss_bias_state);
+    CHECK(b.gnss_bias_sigma_h_m == 0.4);
+    CHECK(b.gnss_bias_sigma_v_m == 2.0);
+    CHECK(b.gnss_bias_tau_s == 90.0);
+  }
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_held", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_state: 1\nGNSS.anchor_prior: held")),
+                    Catch::Contains("GNSS.bias_state"));
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_tau0", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_tau_s: 0")),
+                    Catch::Contains("GNSS.bias_tau_s"));
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_nan", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_sigma_v_m: .nan")),
+                    Catch::Contains("GNSS.bias_sigma_v_m"));
 }

@@ -1,7 +1,8 @@
 // Bad GNSS input to the tight fusion (issue 7, "Bad input"), end to end on the generated 20 s
 // smoke sequence: fixes with a zero, negative or NaN covariance; a fix stamped far from any
 // frame; a 300 m jump; GNSS only before the IMU initialisation; no GNSS at all; a receiver that
-// reports RTK fixed (1 cm) while 5 m off for 10 s. Each case asserts its defined behaviour
+// reports RTK fixed (1 cm) while 5 m off for 10 s; a slow 1 m offset of the receiver, with and
+// without the bias state. Each case asserts its defined behaviour
 // through System::stats() and that the map is not corrupted: every pose finite, no reset, the
 // ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
 // after the alignment) positions within a bound of the fault-free tight run.
@@ -313,6 +314,42 @@ TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map 
   INFO("largest position difference from the fault-free run " << dev << " m");
   CHECK(dev < 0.2);
   checkIntact(f.run);
+}
+
+TEST_CASE("GNSS faults: a slow offset of the receiver goes into the bias state (GNSS.bias_state: 1), not the map",
+          "[slam][gnss][bad-input][bias-state]") {
+  // From 1 s after the alignment the receiver's fixes move east at 0.5 m/s to 1 m (a
+  // conventional receiver's slow error, here fast enough to fit the sequence); their reported σ
+  // stays. Without a bias state the map follows them; with one (σ 1 m, τ 120 s) the filter takes
+  // the offset as the receiver's. (A height ramp to 2 m moved neither run's heights by more than
+  // 6 mm: the filter's vertical drift is small and the gate holds; measured, session 10.)
+  const RigTweak bias_on = [](slam::RigConfig& rig) {
+    rig.gnss_bias_state = true;
+    rig.gnss_bias_sigma_h_m = 1.0;
+    rig.gnss_bias_sigma_v_m = 1.5;
+    rig.gnss_bias_tau_s = 120.0;
+  };
+  auto ramp = [](int& n) {
+    return [&n](const gnss::Fix& in, std::optional<TimeNs> aligned) {
+      if (!aligned || in.t_ns < *aligned + 1'000'000'000) return std::vector<gnss::Fix>{in};
+      ++n;
+      const double east = std::min(1.0, 0.5 * static_cast<double>(in.t_ns - *aligned - 1'000'000'000) * 1e-9);
+      return std::vector<gnss::Fix>{shifted(in, Vec3<double>(east, 0.0, 0.0))};
+    };
+  };
+  int n_off = 0, n_on = 0;
+  const FaultRun off = runWith(slam::FusionMode::kTight, ramp(n_off));
+  const FaultRun clean_on = runWith(slam::FusionMode::kTight, {}, std::numeric_limits<TimeNs>::max(), bias_on);
+  const FaultRun on = runWith(slam::FusionMode::kTight, ramp(n_on), std::numeric_limits<TimeNs>::max(), bias_on);
+  REQUIRE(n_off >= 20);
+  REQUIRE(n_on >= 20);
+  const double d_off = maxDeviation(off.run.traj, cleanTightRun().run.traj);
+  const double d_on = maxDeviation(on.run.traj, clean_on.run.traj);
+  INFO("largest position change from the fault-free run: without the bias state " << d_off << " m, with it " << d_on
+                                                                                    << " m; ATE clean with it " << ate(clean_on.run.traj) << " m");
+  CHECK(d_on < 0.5 * d_off);
+  checkIntact(on.run);
+  checkIntact(clean_on.run);
 }
 
 TEST_CASE("GNSS faults: a fix stamped 100 s ahead of the stream", "[slam][gnss][bad-input][future]") {

@@ -138,6 +138,12 @@ RigConfig loadRigConfig(const fs::path& file) {
     else if (a == "filter") cfg.gnss_anchor_prior = GnssAnchorPrior::kFilter;
     else k.failKey("GNSS.anchor_prior", "expected held, fixed or filter, got '" + a + "'");
   }
+  cfg.gnss_bias_sigma_h_m = k.number("GNSS.bias_sigma_h_m", cfg.gnss_bias_sigma_h_m, 0.0, 100.0, "m");
+  cfg.gnss_bias_sigma_v_m = k.number("GNSS.bias_sigma_v_m", cfg.gnss_bias_sigma_v_m, 1e-3, 100.0, "m");
+  cfg.gnss_bias_tau_s = k.number("GNSS.bias_tau_s", cfg.gnss_bias_tau_s, 1.0, 1e5, "s");
+  // The bias lives in the anchor filter (it is told from the map's drift by its dynamics).
+  if (cfg.gnss_bias_state && cfg.gnss_anchor_prior != GnssAnchorPrior::kFilter)
+    k.failKey("GNSS.bias_state", "needs GNSS.anchor_prior: filter (the bias is estimated in the anchor filter)");
   cfg.gnss_drift_h_m = k.number("GNSS.drift_h_m_per_sqrt_s", cfg.gnss_drift_h_m, 1e-6, 10.0, "m/sqrt(s)");
   cfg.gnss_drift_v_m = k.number("GNSS.drift_v_m_per_sqrt_s", cfg.gnss_drift_v_m, 1e-6, 10.0, "m/sqrt(s)");
   cfg.gnss_drift_yaw_rad = k.number("GNSS.drift_yaw_rad_per_sqrt_s", cfg.gnss_drift_yaw_rad, 1e-8, 1.0, "rad/sqrt(s)");

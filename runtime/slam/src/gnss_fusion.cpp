@@ -11,6 +11,7 @@ namespace furrow::slam::detail {
 
 namespace {
 double seconds(TimeNs dt) { return static_cast<double>(dt) * 1e-9; }
+double sq(double x) { return x * x; }
 }  // namespace
 
 GnssFusion::GnssFusion(Context& ctx, const GnssOptions& options) : ctx_(ctx), opt_(options) {}
@@ -194,10 +195,14 @@ void GnssFusion::tryAlign(const Map& m) {
     c /= static_cast<double>(std::max<std::size_t>(1, in_W.size()));
     const double sp = std::max(0.01, a.rms_m / std::sqrt(3.0 * static_cast<double>(std::max(1, a.n_used))));
     const double sy = std::max(1e-4, a.yaw_std_deg * std::numbers::pi / 180.0);
-    Eigen::Matrix<double, 7, 1> d;
-    d << 4e-6, 4e-6, sy * sy, sp * sp, sp * sp, sp * sp, 0;
+    gnss::RigidCorrectionFilter<double>::State d;
+    d << 4e-6, 4e-6, sy * sy, sp * sp, sp * sp, sp * sp, 0, 0, 0, 0;
     d *= opt_.filter_initial_sigma_scale * opt_.filter_initial_sigma_scale;
     d[6] = opt_.drift_scale > 0 ? opt_.initial_scale_sigma * opt_.initial_scale_sigma : 0.0;
+    // The receiver's bias from its stationary σ (the fit's origin took its mean so far), held
+    // at 0 without a bias state.
+    if (opt_.bias_state) d.tail<3>() << sq(opt_.bias_sigma_h_m), sq(opt_.bias_sigma_h_m), sq(opt_.bias_sigma_v_m);
+    s.filter.setBiasCorrelationTime(opt_.bias_state ? opt_.bias_tau_s : 0.0);
     s.filter.reset(c, d.asDiagonal(), m.kfs.back().t_ns);
     s.ref_kf = -1;
     int newest = -1;
@@ -209,7 +214,6 @@ void GnssFusion::tryAlign(const Map& m) {
   if (opt_.origin_from_alignment) s.p_W_A0 = a.T_W_A0.translation();
   if (s.aligned) return;  // a refit: logged above
   s.aligned = true;
-  s.bias_t_ns = m.kfs.back().t_ns;
   ctx_.log_line(JsonLine("gnss_aligned").add("map", m.id).add("pairs", a.n_used).add("rms_m", a.rms_m)
                     .add("yaw_std_deg", a.yaw_std_deg).add("horizontal_spread_m", a.horizontal_spread_m));
 }
@@ -219,14 +223,12 @@ void GnssFusion::collect(const Map& map, const std::vector<int>& kfs) {
   items_.clear();
   rids_.clear();
   ba_map_ = -1;
-  bias_block_ = -1;
   ba_gate_open_ = false;
   for (auto& s : maps_) s.ref_kf = -1;  // set again by anchorPrior for this BA
   if (maps_.empty() || maps_.back().map_id != map.id || !maps_.back().aligned) return;
   const MapState& s = maps_.back();
   ba_map_ = map.id;
-  ba_bias_ = s.bias;
-  ba_t_ns_ = s.bias_t_ns;
+  ba_t_ns_ = 0;
   for (int k : kfs) ba_t_ns_ = std::max(ba_t_ns_, map.kfs[k].t_ns);
   // The gate has reopened for this BA (and the fixes the filter absorbs during it).
   ba_gate_open_ = s.gated_since_ns >= 0 && ba_t_ns_ - s.gated_since_ns >= static_cast<TimeNs>(opt_.regate_after_s * 1e9);
@@ -250,20 +252,18 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
   MapState& s = maps_.back();
   std::unordered_map<int, int> slot;
   for (std::size_t i = 0; i < win.kfs.size(); ++i) slot[win.kfs[i]] = static_cast<int>(i);
-  if (opt_.bias_state) {
-    bias_block_ = P.addVector3(&ba_bias_);
-    const double dt = std::max(0.05, seconds(ba_t_ns_ - s.bias_t_ns));
-    const Vec3<double> sig(std::max(1e-3, opt_.bias_walk_h_mps * std::sqrt(dt)), std::max(1e-3, opt_.bias_walk_h_mps * std::sqrt(dt)),
-                           std::max(1e-3, opt_.bias_walk_v_mps * std::sqrt(dt)));
-    P.addResidual(residuals::Vec3Prior<double>(s.bias), {bias_block_}, Mat3<double>(sig.cwiseInverse().asDiagonal()));
-  }
+  // The receiver's bias as the filter knows it (0 without a bias state): taken as known here,
+  // the anchors' prior being the filter's given it (inBody); the window's fixes refine it once
+  // they leave the window and are absorbed.
+  const Vec3<double> bias = s.filter.bias();
   const int newest = win.kfs.empty() ? -1 : *std::max_element(win.kfs.begin(), win.kfs.end());
   bool newest_gated = false, newest_seen = false;
   for (const Item& it : items_) {
     const auto sl = slot.find(it.kf);
     if (sl == slot.end() || win.fixed[sl->second]) continue;
     const SE3d& T = (*win.poses)[sl->second];
-    const Vec3<double> r = it.z - s.bias - s.R_A0_W * (T * ctx_.rig.lever_arm_m - s.p_W_A0);
+    const Vec3<double> z = it.z - bias;
+    const Vec3<double> r = z - s.R_A0_W * (T * ctx_.rig.lever_arm_m - s.p_W_A0);
     const double chi2 = r.dot(it.cov.ldlt().solve(r));
 
     const bool is_newest = it.kf == newest;
@@ -275,13 +275,8 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
     }
     const Mat3<double> L = solver::Gaussian<double, 3>::fromCovariance(it.cov).sqrtInformation();
     const auto loss = solver::Loss<double>::huber(opt_.huber_sigma);
-    if (opt_.bias_state) {
-      rids_.push_back(P.addResidual(residuals::GnssPositionBias<double>::withAntennaOrigin(it.z, ctx_.rig.lever_arm_m, s.p_W_A0, s.R_A0_W),
-                                    {win.pose_blocks[sl->second], bias_block_}, L, loss));
-    } else {
-      rids_.push_back(P.addResidual(residuals::GnssPosition<double>::withAntennaOrigin(it.z, ctx_.rig.lever_arm_m, s.p_W_A0, s.R_A0_W),
-                                    {win.pose_blocks[sl->second]}, L, loss));
-    }
+    rids_.push_back(P.addResidual(residuals::GnssPosition<double>::withAntennaOrigin(z, ctx_.rig.lever_arm_m, s.p_W_A0, s.R_A0_W),
+                                  {win.pose_blocks[sl->second]}, L, loss));
     ++stats_.used;
   }
   if (newest_seen) {
@@ -309,10 +304,6 @@ void GnssFusion::finish(Map& map, solver::Problem<double>&) {
     s.filter.clearMean();
   }
   if (opt_.anchor_prior == GnssAnchorPrior::kFilter && s.aligned && ba_first_free_ > s.absorbed_below) absorb(map, ba_first_free_);
-  if (opt_.bias_state && bias_block_ >= 0 && ba_bias_.allFinite()) {
-    s.bias = ba_bias_;
-    s.bias_t_ns = ba_t_ns_;
-  }
 }
 
 void GnssFusion::absorb(const Map& m, int below) {
@@ -329,9 +320,10 @@ void GnssFusion::absorb(const Map& m, int below) {
       if (opt_.propagate) z -= s.R_A0_W * (K.state.v_W * seconds(o.t_ns - K.t_ns));
       gnss::CorrectionTerm<double> t;
       t.p_W = K.state.T_W_B * ctx_.rig.lever_arm_m;
-      t.r_A = z - s.bias - s.R_A0_W * (t.p_W - s.p_W_A0);
+      t.r_A = z - s.R_A0_W * (t.p_W - s.p_W_A0);  // the filter takes its bias off
       t.info_A = o.cov_m2.ldlt().solve(Mat3<double>::Identity());
-      const double chi2 = t.r_A.dot(t.info_A * t.r_A);
+      const Vec3<double> rb = t.r_A - s.filter.bias();
+      const double chi2 = rb.dot(t.info_A * rb);
       if (!std::isfinite(chi2) || (chi2 > opt_.gate_chi2 && !ba_gate_open_)) continue;
       t.weight = chi2 > opt_.huber_sigma * opt_.huber_sigma ? opt_.huber_sigma / std::sqrt(chi2) : 1.0;
       terms.push_back(t);
@@ -343,7 +335,7 @@ void GnssFusion::absorb(const Map& m, int below) {
     const auto& x = s.filter.mean();
     const auto& P = s.filter.covariance();
     ctx_.log_line(JsonLine("gnss_filter").add("map", s.map_id).add("kf", below - 1).add("fixes", folded)
-                      .add("omega_rad", {x[0], x[1], x[2]}).add("rho_m", {x[3], x[4], x[5]}).add("scale", x[6])
+                      .add("omega_rad", {x[0], x[1], x[2]}).add("rho_m", {x[3], x[4], x[5]}).add("scale", x[6]).add("bias_m", {x[7], x[8], x[9]})
                       .add("sigma_yaw_rad", std::sqrt(P(2, 2))).add("sigma_h_m", std::sqrt(0.5 * (P(3, 3) + P(4, 4)))));
   }
 }
@@ -362,8 +354,11 @@ std::optional<BaFactorSource::AnchorPrior> GnssFusion::anchorPrior(const Map& ma
   // The anchors are fixed slots, so their fixes are not in this BA's GNSS factors: they go
   // into the filter first (each fix is in exactly one of the window or the prior).
   if (ref_kf + 1 > s.absorbed_below) absorb(map, ref_kf + 1);
-  Eigen::Matrix<double, 7, 1> q;
-  q << opt_.drift_tilt_rad, opt_.drift_tilt_rad, opt_.drift_yaw_rad, opt_.drift_h_m, opt_.drift_h_m, opt_.drift_v_m, opt_.drift_scale;
+  // The bias's white-noise density from its stationary σ: q_b = σ √(2/τ).
+  const double qb = opt_.bias_state ? std::sqrt(2.0 / opt_.bias_tau_s) : 0.0;
+  gnss::RigidCorrectionFilter<double>::State q;
+  q << opt_.drift_tilt_rad, opt_.drift_tilt_rad, opt_.drift_yaw_rad, opt_.drift_h_m, opt_.drift_h_m, opt_.drift_v_m, opt_.drift_scale,
+      qb * opt_.bias_sigma_h_m, qb * opt_.bias_sigma_h_m, qb * opt_.bias_sigma_v_m;
   if (!s.filter.moveReference(T.translation(), K.t_ns, q)) return std::nullopt;
   s.ref_kf = ref_kf;
   s.T_W_Bref_start = T;
@@ -380,7 +375,7 @@ bool GnssFusion::observesDrift(const Map& map) const {
 std::optional<GnssFusion::GeoFrame> GnssFusion::geoFrame(int map_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   for (const auto& s : maps_)
-    if (s.map_id == map_id && s.aligned) return GeoFrame{s.map_id, s.enu.anchor(), s.R_A0_W, s.p_W_A0, s.bias};
+    if (s.map_id == map_id && s.aligned) return GeoFrame{s.map_id, s.enu.anchor(), s.R_A0_W, s.p_W_A0, s.filter.bias()};
   return std::nullopt;
 }
 

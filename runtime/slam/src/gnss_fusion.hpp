@@ -41,9 +41,10 @@ struct GnssOptions {
   // Refit R_A0_W (and the origin) on all pairs whenever their number has grown by this factor
   // since the last fit; <= 1: held after the first fit (the paper).
   double realign_growth = 0.0;
-  bool bias_state = false;            // estimate a random-walk GNSS bias in A0
-  double bias_walk_h_mps = 0.002, bias_walk_v_mps = 0.01;  // bias diffusion [m/√s]
-  double bias_prior_h_m = 0.5, bias_prior_v_m = 3.0;       // initial σ [m]
+  // Estimate the receiver's bias in A0 in the anchor filter (kFilter only): a first-order
+  // Gauss-Markov process of stationary σ horizontal, vertical [m] and correlation time [s].
+  bool bias_state = false;
+  double bias_sigma_h_m = 0.5, bias_sigma_v_m = 1.5, bias_tau_s = 120.0;
   // The anchors of a local BA: held fixed (the paper), a fixed σ each (Tuning::anchor_sigma_*),
   // or one rigid correction under the prior of a filter of the fixes that left the window
   // (anchorPrior; furrow/gnss/correction_filter.hpp).
@@ -103,15 +104,12 @@ class GnssFusion final : public BaFactorSource {
     Vec3<double> p_W_A0 = Vec3<double>::Zero();
     SO3<double> R_A0_W;
     std::vector<std::pair<int, int>> attached;  // (kf, index in kf.gnss) in time order
-    Vec3<double> bias = Vec3<double>::Zero();
-    Mat3<double> bias_cov = Mat3<double>::Zero();
-    TimeNs bias_t_ns = 0;
     TimeNs gated_since_ns = -1;  // keyframe time from which the newest fixes were all gated
     std::string last_refusal;
     std::size_t aligned_pairs = 0;  // pairs at the last (re)alignment
     // Anchor filter: the correction (rotation, translation, odometry scale) that the fixes of
-    // the map's past (keyframes below absorbed_below) ask of its current estimate
-    // (furrow/gnss/correction_filter.hpp).
+    // the map's past (keyframes below absorbed_below) ask of its current estimate, and the
+    // receiver's bias (furrow/gnss/correction_filter.hpp).
     // ref_kf / T_W_Bref_start: the reference anchor of the BA in flight and its pose before it.
     gnss::RigidCorrectionFilter<double> filter;
     int ref_kf = -1;
@@ -139,8 +137,6 @@ class GnssFusion final : public BaFactorSource {
   std::vector<solver::ResidualId> rids_;
   int ba_map_ = -1;
   TimeNs ba_t_ns_ = 0;
-  Vec3<double> ba_bias_ = Vec3<double>::Zero();
-  solver::BlockId bias_block_ = -1;
   int ba_first_free_ = -1;  // oldest free keyframe of the BA being built
   bool ba_gate_open_ = false;  // the χ² gate reopened for this BA (regate_after_s)
 };

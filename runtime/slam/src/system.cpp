@@ -71,6 +71,9 @@ struct System::Impl {
       go.alignment.min_horizontal_spread_m = rig.gnss_align_min_spread_m;
       go.alignment.max_yaw_std_deg = rig.gnss_align_max_yaw_std_deg;
       go.bias_state = rig.gnss_bias_state;
+      go.bias_sigma_h_m = rig.gnss_bias_sigma_h_m;
+      go.bias_sigma_v_m = rig.gnss_bias_sigma_v_m;
+      go.bias_tau_s = rig.gnss_bias_tau_s;
       go.realign_growth = rig.gnss_realign_growth;
       go.anchor_prior = rig.gnss_anchor_prior;
       go.drift_h_m = rig.gnss_drift_h_m;

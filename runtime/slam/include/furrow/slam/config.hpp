@@ -42,7 +42,9 @@
 /// | `GNSS.align_min_spread_m` | m | 8 | horizontal spread of the fixes before aligning |
 /// | `GNSS.align_max_yaw_std_deg` | deg | 0.5 | align only once yaw is known to this |
 /// | `GNSS.realign_growth` | – | 0 | 0: R_A0W held after the first fit (the paper); g ≥ 1.05: refit R_A0W and the origin on all pairs whenever their number has grown by the factor g |
-/// | `GNSS.bias_state` | – | 0 | 1: estimate a random-walk GNSS bias in the local BA |
+/// | `GNSS.bias_state` | – | 0 | 1: estimate the receiver's slowly varying bias (a first-order Gauss-Markov process in A0) in the anchor filter; the local BA takes the fixes less it. Needs `GNSS.anchor_prior: filter` |
+/// | `GNSS.bias_sigma_h_m` / `bias_sigma_v_m` | m | 0.5 / 1.5 | bias state: stationary σ of the bias, horizontal / vertical (a conventional receiver's slow error) |
+/// | `GNSS.bias_tau_s` | s | 120 | bias state: its correlation time (a bias that persists far longer is taken as the map's drift) |
 /// | `GNSS.anchor_prior` | – | filter | tight: how the keyframes anchoring a local BA are held once GNSS is aligned: `held` (fixed, the paper), `fixed` (a prior of fixed σ on each), `filter` (one correction of all of them under the mean and covariance of a filter of the fixes that left the window, `furrow/gnss/correction_filter.hpp`) |
 /// | `GNSS.drift_h_m_per_sqrt_s` / `drift_v_m_per_sqrt_s` | m/√s | 0.01 / 0.003 | `filter`: horizontal / vertical random walk of the map's drift |
 /// | `GNSS.drift_yaw_rad_per_sqrt_s` / `drift_tilt_rad_per_sqrt_s` | rad/√s | 1e-3 / 2e-5 | `filter`: yaw / roll-pitch random walk of the map's drift |
@@ -112,7 +114,10 @@ struct RigConfig {
   double gnss_align_min_spread_m = 8.0;    ///< [m]
   double gnss_align_max_yaw_std_deg = 0.5; ///< [deg]
   double gnss_realign_growth = 0.0;        ///< 0: held; else refit when the pairs grew by this factor
-  bool gnss_bias_state = false;
+  bool gnss_bias_state = false;            ///< receiver bias in the anchor filter (`GNSS.bias_state`)
+  double gnss_bias_sigma_h_m = 0.5;        ///< its stationary σ, horizontal [m]
+  double gnss_bias_sigma_v_m = 1.5;        ///< its stationary σ, vertical [m]
+  double gnss_bias_tau_s = 120.0;          ///< its correlation time [s]
   /// How the keyframes anchoring a tight local BA are held once GNSS is aligned
   /// (`GNSS.anchor_prior`, runtime/slam/src/gnss_fusion.hpp).
   GnssAnchorPrior gnss_anchor_prior = GnssAnchorPrior::kFilter;
