@@ -7,8 +7,10 @@
 // ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
 // after the alignment) positions within a bound of the fault-free tight run.
 //
-// Measured (RelWithDebInfo -O2, x86-64, session 9: the correction filter with its mean as
-// default): IMU initialised 3.4 s in, aligned 7.8 s in; ATE vi 0.0085 m, tight 0.026 m; 300 m
+// Measured (RelWithDebInfo -O2, x86-64, session 10: LocalBA.gyro_walk_scale 10 as default):
+// IMU initialised 3.4 s in, aligned 7.8 s in; ATE vi 0.0122 m, tight 0.0258 m; slow 1 m offset:
+// the map moves 0.154 m without the bias state, 0.033 m with it. Session 9 (walk scale 1): ATE
+// vi 0.0085 m, tight 0.026 m; 300 m
 // jump: positions within 4.2 mm of the fault-free run, ATE 0.030 m. Session 8 (filter without
 // a mean): bad covariances ATE 0.011 m; RTK fixed 5 m off for 10 s (50 fixes): within 0.096 m,
 // ATE 0.0067 m. The file takes about 45 s of CPU.

@@ -72,7 +72,10 @@ struct Context {
       : rig(r), options(o), log(l),
         cam(r.left.fx, r.left.fy, r.left.cx, r.left.cy, r.baseline_m, r.width, r.height, 0.1),
         T_B_C(r.T_B_C), T_C_B(r.T_B_C.inverse()), gravity_W(0, 0, -r.gravity_mps2),
-        th_depth_m(r.th_depth_baselines * r.baseline_m) {}
+        th_depth_m(r.th_depth_baselines * r.baseline_m) {
+    // The bias random walk the estimator assumes (LocalBA.gyro_walk_scale, config.hpp).
+    rig.imu_noise.gyro_random_walk *= r.gyro_walk_scale;
+  }
 
   void log_line(const JsonLine& l) {
     if (log) log->write(l);
