@@ -67,6 +67,14 @@ foreach(dir drivers runtime)
     add_subdirectory(${dir})
   endif()
 endforeach()
+# Deployment (README "Running on the robot"): the furrow-run service unit, pointing at the
+# installed furrow-run, its users and groups, and the udev rules of the devices.
+if(TARGET furrow-run)
+  configure_file(configs/systemd/furrow-run@.service.in ${PROJECT_BINARY_DIR}/furrow-run@.service @ONLY)
+  install(FILES ${PROJECT_BINARY_DIR}/furrow-run@.service configs/systemd/furrow.sysusers
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/furrow/systemd)
+  install(FILES configs/udev/60-furrow.rules DESTINATION ${CMAKE_INSTALL_DATADIR}/furrow/udev)
+endif()
 # The benchmarks before the tests: Ninja starts the ready compile jobs in the order they are
 # declared, and the benchmarks' heavy sources (bench/ba: ~120 s) are then not the last job of a
 # 2-core build with the other core idle (scripts/test.sh, "Build time").

@@ -26,6 +26,8 @@ pkgs=(
   librosbag-storage-dev libsensor-msgs-dev librcpputils-dev libament-index-cpp-dev
   # fuzzing (libFuzzer) and the gpsd tools used to validate furrow's NMEA output
   clang-14 libclang-rt-14-dev gpsd-clients
+  # systemd-analyze and systemd-sysusers check the shipped service unit and users (configs/systemd)
+  systemd
 )
 if [ "$cross" -eq 1 ]; then
   pkgs+=(g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user mmdebstrap)
