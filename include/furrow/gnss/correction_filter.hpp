@@ -155,9 +155,8 @@ class RigidCorrectionFilter {
     A.template block<3, 3>(3, 0) = -SO3<T>::hat(d);
     A.template block<3, 1>(3, 6) = d;
     State q2 = q_per_sqrt_s.cwiseProduct(q_per_sqrt_s);
-    T dt = T(0);
     if (t_ns > t_ref_ns_) {
-      dt = static_cast<T>(static_cast<double>(t_ns - t_ref_ns_) * 1e-9);
+      const T dt = static_cast<T>(static_cast<double>(t_ns - t_ref_ns_) * 1e-9);
       q2 *= dt;
       if (bias_tau_s_ > T(0)) {
         const T phi = std::exp(-dt / bias_tau_s_);

@@ -313,6 +313,7 @@ void GnssFusion::absorb(const Map& m, int below) {
   MapState& s = maps_.back();
   below = std::min(below, static_cast<int>(m.kfs.size()));
   std::vector<gnss::CorrectionTerm<double>> terms;
+  const Vec3<double> bias = s.filter.bias();
   for (int k = std::max(0, s.absorbed_below); k < below; ++k) {
     const KeyFrame& K = m.kfs[k];
     for (const GnssObservation& o : K.gnss) {
@@ -322,7 +323,7 @@ void GnssFusion::absorb(const Map& m, int below) {
       t.p_W = K.state.T_W_B * ctx_.rig.lever_arm_m;
       t.r_A = z - s.R_A0_W * (t.p_W - s.p_W_A0);  // the filter takes its bias off
       t.info_A = o.cov_m2.ldlt().solve(Mat3<double>::Identity());
-      const Vec3<double> rb = t.r_A - s.filter.bias();
+      const Vec3<double> rb = t.r_A - bias;
       const double chi2 = rb.dot(t.info_A * rb);
       if (!std::isfinite(chi2) || (chi2 > opt_.gate_chi2 && !ba_gate_open_)) continue;
       t.weight = chi2 > opt_.huber_sigma * opt_.huber_sigma ? opt_.huber_sigma / std::sqrt(chi2) : 1.0;
