@@ -150,6 +150,24 @@ TEST_CASE("bus errors: single failures are absorbed, repeated ones re-initialise
   CHECK(std::abs(run.samples.back().t_ns - chip.sample_times.back() - kMeanLatencyNs) < 25'000);
 }
 
+TEST_CASE("bus errors: a scheduled burst of 20 failed transactions, recovered without a restart", "[imu]") {
+  FakeMpu9250 chip;
+  Mpu9250 imu(chip, chip);
+  imu.init();
+  chip.fail_burst_at_ns = chip.now_ns + 300'000'000;
+  chip.fail_burst = 20;
+  Run run;
+  run.poll(imu, 150);
+  CHECK(imu.stats().bus_errors >= 20);  // (re-initialisations tried inside the burst fail too)
+  CHECK(chip.fail_next == 0);
+  CHECK(chip.fail_burst_at_ns == -1);
+  // data flows again, stamped right
+  const std::size_t n = run.samples.size();
+  run.poll(imu, 100);
+  CHECK(run.samples.size() > n + 80);
+  CHECK(std::abs(run.samples.back().t_ns - chip.sample_times.back() - kMeanLatencyNs) < 25'000);
+}
+
 TEST_CASE("brown-out: the periodic read-back finds reset registers and re-initialises", "[imu]") {
   FakeMpu9250 chip;
   Mpu9250 imu(chip, chip);

@@ -65,6 +65,10 @@ class Mpu9250Emulator final : public RegisterBus, public EdgeSource {
   std::int64_t jitter_ns = 20'000;   ///< plus uniform [0, jitter) [ns]
   double edge_loss = 0.0;            ///< probability to lose an edge
   int fail_next = 0;                 ///< the next transactions that fail (BusError)
+  /// A burst of bus errors scheduled on the emulator's clock: from this time [ns] the next
+  /// `fail_burst` transactions fail (fault injection in a running HIL, set before the run).
+  std::int64_t fail_burst_at_ns = -1;
+  int fail_burst = 0;                ///< transactions of that burst
   std::uint8_t who_am_i = 0x71;
   std::int64_t brownout_at_ns = -1;  ///< registers back to reset values at this time [ns]
   EmulatorTruth truth;
@@ -208,6 +212,10 @@ class Mpu9250Emulator final : public RegisterBus, public EdgeSource {
     return now_ns + 1'000'000'000LL;  // recording over: nothing more will happen
   }
   void transaction() {
+    if (fail_burst_at_ns >= 0 && now_ns >= fail_burst_at_ns) {
+      fail_next += fail_burst;
+      fail_burst_at_ns = -1;
+    }
     if (fail_next > 0) {
       --fail_next;
       throw BusError("emulated i2c: NACK");
