@@ -105,7 +105,7 @@ foreach(suite ${FURROW_TEST_SUITES})
   endforeach()
 endforeach()
 # Tests that start furrow's commands as child processes (runtime.slam_cli: furrow-slam;
-# runtime.live_hil: furrow-run). In a cross build the child is a target binary as well, which
+# runtime.live_hil: furrow-run; runtime.live_record: furrow-slam). In a cross build the child is a target binary as well, which
 # the build machine's kernel cannot execute (qemu-user follows no execve, and no binfmt_misc
 # registration is assumed). Each command then gets a build-machine shell wrapper that execs it
 # through CMAKE_CROSSCOMPILING_EMULATOR (exec: signals reach the emulated process), and the
@@ -129,7 +129,7 @@ if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
       list(APPEND wrapped_env "${var}=${wrapper}")
     endif()
   endforeach()
-  foreach(t runtime.slam_cli runtime.live_hil)
+  foreach(t runtime.slam_cli runtime.live_hil runtime.live_record)
     if(TEST ${t} AND wrapped_env)
       set_tests_properties(${t} PROPERTIES ENVIRONMENT "${wrapped_env}")
     endif()
@@ -137,6 +137,8 @@ if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
 endif()
 # Real-time tests (sensor streams played at their own pace) run alone: beside another test on a
 # 2-core machine the SLAM could fall behind and drop frames for reasons outside the code.
-if(TEST runtime.live_hil)
-  set_tests_properties(runtime.live_hil PROPERTIES RUN_SERIAL TRUE LABELS "runtime;realtime")
-endif()
+foreach(t runtime.live_hil runtime.live_record)
+  if(TEST ${t})
+    set_tests_properties(${t} PROPERTIES RUN_SERIAL TRUE LABELS "runtime;realtime")
+  endif()
+endforeach()

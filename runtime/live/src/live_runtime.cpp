@@ -226,7 +226,8 @@ std::string reportJson(const RunReport& r) {
          std::to_string(r.hil_gnss_epochs_written) + ",\"slam_frames\":" + std::to_string(r.slam.frames) +
          ",\"slam_keyframes\":" + std::to_string(r.slam.keyframes) + ",\"slam_gnss_attached\":" +
          std::to_string(r.slam.gnss_attached) + ",\"stopped_by_signal\":" + (r.stopped_by_signal ? "true" : "false") +
-         ",\"clean_shutdown\":" + (r.clean_shutdown ? "true" : "false") + ",\"wall_s\":" + num(r.wall_s, 3) + "}";
+         ",\"clean_shutdown\":" + (r.clean_shutdown ? "true" : "false") + ",\"wall_s\":" + num(r.wall_s, 3) +
+         ",\"record\":" + (r.recording ? recorderStatsJson(r.record) : std::string("null")) + "}";
 }
 
 RunReport runLive(const RunOptions& o) {
@@ -348,8 +349,21 @@ RunReport runLive(const RunOptions& o) {
 
   slam::SystemOptions sopt;
   sopt.mode = mode;
-  sopt.deterministic = false;  // the mapper's BA yields to new keyframes, as on the robot
+  // default false: the mapper's BA yields to new keyframes, as on the robot
+  sopt.deterministic = o.deterministic;
   slam::System slam(rig, sopt, &log);
+
+  // ---- recording (before the readers start: a folder that cannot be written fails the start)
+  std::unique_ptr<Recorder> recorder;
+  if (o.record_dir) {
+    RecorderOptions ro;
+    ro.time_base = hil_clock ? "sequence" : "monotonic";
+    recorder = std::make_unique<Recorder>(*o.record_dir, rig, ro, &log);
+    recorder->start();
+    log.write(slam::JsonLine("record").add("dir", o.record_dir->string()).add("time_base", ro.time_base));
+  }
+  // a fed stamp [ns] on the recording's time base (HIL: the sequence's, as trajectory.tum)
+  auto recT = [&](TimeNs t_ns) { return hil_clock ? hil_clock->toSeq(t_ns) : t_ns; };
 
   // ---- reader threads ---------------------------------------------------------------------
   std::thread gnss_thread, imu_thread, cam_thread;
@@ -580,6 +594,11 @@ RunReport runLive(const RunOptions& o) {
     const auto before = slam.stats().gnss_rejected;
     slam.addGnss(fix);
     ++report.gnss_fixes;
+    if (recorder) {
+      gnss::Fix r = fix;
+      r.t_ns = recT(fix.t_ns);
+      recorder->gnss(r);
+    }
     if (slam.stats().gnss_rejected == before)
       last_fix = LastFix{fix.t_ns, ggaCode(fix.quality), std::sqrt(0.5 * (fix.cov_enu_m2(0, 0) + fix.cov_enu_m2(1, 1))),
                          fix.satellites};
@@ -590,6 +609,7 @@ RunReport runLive(const RunOptions& o) {
     slam.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
     last_imu_ns = s.t_ns;
     ++report.imu_samples;
+    if (recorder) recorder->imu(imu::ImuSampled{recT(s.t_ns), s.gyro_rad_s, s.accel_m_s2});
     imu_rate.addStamped(s.t_ns, monotonicNowNs());
   };
   // A stereo pair from the queue waits in `pending` until the IMU data covers its time.
@@ -614,6 +634,11 @@ RunReport runLive(const RunOptions& o) {
         exposure_ns = f.images.t_ns;
         slam.addStereo(f.images);
         ++report.stereo_frames;
+        if (recorder) {
+          slam::StereoImages r = f.images;  // shares the pixels; the recorder copies them
+          r.t_ns = recT(f.images.t_ns);
+          recorder->stereo(r);
+        }
         pending.pop_front();
       } else if (final || monotonicNowNs() - f.delivered_ns > kImuWaitNs) {
         ++report.frames_without_imu;
@@ -655,6 +680,7 @@ RunReport runLive(const RunOptions& o) {
     h.nmea_sentences = report.nmea_sentences;
     h.udp_failed = udp ? udp->failed() : 0;
     h.cpu_s = processCpuSeconds();
+    if (recorder) h.record_json = recorderStatsJson(recorder->stats());
     const std::string line = healthJson(h);
     health_log.write(line + "\n");
     if (udp) udp->send(line);
@@ -706,6 +732,19 @@ RunReport runLive(const RunOptions& o) {
     feedPending(/*final=*/true);
   }
   slam.finish();
+  if (recorder) {
+    report.recording = true;
+    report.record = recorder->finish();  // drained, flushed, closed
+    log.write(slam::JsonLine("record_end")
+                  .add("imu", static_cast<std::int64_t>(report.record.imu))
+                  .add("gnss", static_cast<std::int64_t>(report.record.gnss))
+                  .add("stereo", static_cast<std::int64_t>(report.record.stereo))
+                  .add("dropped", static_cast<std::int64_t>(report.record.imu_dropped + report.record.gnss_dropped +
+                                                            report.record.stereo_dropped))
+                  .add("write_errors", static_cast<std::int64_t>(report.record.write_errors))
+                  .add("bytes", static_cast<std::int64_t>(report.record.bytes))
+                  .add("complete", report.record.complete()));
+  }
   healthLine(monotonicNowNs(), readers_stopped_ns);
   report.imu_queue = imu_q.stats();
   report.gnss_queue = gnss_q.stats();

@@ -92,7 +92,9 @@ std::string healthJson(const HealthSnapshot& h) {
        ",\"median\":" + num(h.latency_ms.median) + ",\"p99\":" + num(h.latency_ms.p99) + ",\"max\":" +
        num(h.latency_ms.max) + "},\"poses_published\":" + std::to_string(h.poses_published) +
        ",\"nmea_sentences\":" + std::to_string(h.nmea_sentences) + ",\"udp_failed\":" + std::to_string(h.udp_failed) +
-       ",\"cpu_s\":" + num(h.cpu_s, 2) + "}";
+       ",\"cpu_s\":" + num(h.cpu_s, 2);
+  if (!h.record_json.empty()) s += ",\"record\":" + h.record_json;
+  s += "}";
   return s;
 }
 

@@ -21,7 +21,8 @@ const char* usage() {
   return R"(furrow-run: GNSS-stereo-inertial SLAM live on the robot's sensors, or hardware-in-the-loop
 
 usage:
-  furrow-run --config configs/robot/NAME.yaml [--hil SEQUENCE_DIR] [--duration S] [--out DIR] [--verbose]
+  furrow-run --config configs/robot/NAME.yaml [--hil SEQUENCE_DIR] [--duration S] [--out DIR]
+             [--record DIR] [--deterministic] [--verbose]
   furrow-run --help
 
   --config C      robot configuration (keys: runtime/live/include/furrow/live/robot_config.hpp)
@@ -33,6 +34,15 @@ usage:
   --out DIR       outputs (default furrow-run-out): trajectory.tum, published.nmea,
                   health.jsonl (one health line per period, then a summary), run.jsonl,
                   nmea_pty (when publish.nmea is "pty")
+  --record DIR    record the sensor streams as fed to the SLAM into DIR (created; must not hold
+                  a recording already): the EuRoC/ASL layout (mav0/imu0, cam0, cam1 lossless
+                  PNGs), gnss.csv, furrow.yaml (the rig), feed.csv (the SLAM's call order),
+                  recording.json (counts, drops, errors). Stamps: CLOCK_MONOTONIC live, the
+                  sequence's time with --hil. Replay: furrow-slam --euroc DIR --deterministic
+                  (format: runtime/live/include/furrow/live/recorder.hpp)
+  --deterministic tracking waits for local mapping after each keyframe, so that a replay of
+                  the recording with furrow-slam --deterministic gives the same trajectory
+                  (default off: the mapper yields to new keyframes, as a robot needs)
   --verbose       health lines on stderr too
 
 SIGINT / SIGTERM stop the run cleanly: readers joined, SLAM finished, outputs flushed.
@@ -76,6 +86,10 @@ int main(int argc, char** argv) {
           throw furrow::InvalidInput("--duration: '" + v + "' is not a positive number of seconds");
       } else if (k == "--out") {
         o.out = value();
+      } else if (k == "--record") {
+        o.record_dir = value();
+      } else if (k == "--deterministic") {
+        o.deterministic = true;
       } else if (k == "--verbose") {
         o.verbose = true;
       } else {

@@ -60,6 +60,10 @@ usage:
   --help             this text
 
 Unrectified rigs (distortion or Stereo.T_c1_c2 in the config) are rectified on the fly.
+A folder with a feed.csv (a furrow-run --record recording) is fed in the order that file
+gives, the order the live SLAM thread was fed in, instead of merged by time: with
+--deterministic the replay of a recording made with furrow-run --deterministic gives the live
+run's trajectory (format: runtime/live/include/furrow/live/recorder.hpp).
 Ground truth: DIR/groundtruth.tum (furrow-sim), else DIR/mav0/state_groundtruth_estimate0/
 data.csv or groundtruth_at_camera_rate.csv (EuRoC); ATE with SE(3) alignment (first-pose
 alignment when the ground truth moves less than 0.2 m, where SE(3) is degenerate).
@@ -381,6 +385,7 @@ int run(const Options& o) {
   slam::FusionMode mode{};
   std::unique_ptr<slam::SensorSource> source;
   slam::RigConfig slam_rig;
+  std::string feed_file;  // the feed.csv followed, if any
   try {
     rig = slam::loadRigConfig(*o.config);
     mode = slam::parseFusionMode(o.mode);
@@ -391,6 +396,7 @@ int run(const Options& o) {
     if (mode == slam::FusionMode::kVi && o.gnss) std::cerr << "furrow-slam: note: --mode vi ignores --gnss\n";
     auto asl = std::make_unique<slam::AslSource>(o.euroc, so);
     if (asl->expectedFrames() == 0) throw InvalidInput(o.euroc.string() + ": no stereo pair");
+    if (asl->feedFile()) feed_file = asl->feedFile()->string();
     if (rig.rectified()) {
       slam_rig = rig;
       source = std::move(asl);
@@ -426,9 +432,11 @@ int run(const Options& o) {
                 .add("pacing", o.realtime ? "realtime" : "deterministic")
                 .add("speed", o.speed.value_or(1.0))
                 .add("max_frames", o.max_frames)
+                .add("feed", feed_file)
                 .add("rectified_input", rig.rectified())
                 .add("fx_px", slam_rig.left.fx)
                 .add("baseline_m", slam_rig.baseline_m));
+  if (!feed_file.empty()) std::cerr << "furrow-slam: events fed in the order of " << feed_file << "\n";
   if (!rig.rectified())
     std::cerr << "furrow-slam: rectifying the input (rectified f " << slam_rig.left.fx << " px, baseline "
               << slam_rig.baseline_m << " m)\n";

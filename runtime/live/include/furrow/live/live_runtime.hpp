@@ -16,6 +16,8 @@
 /// with the sequence's ground truth and with `furrow-slam` on the same sequence),
 /// published.nmea (every NMEA sentence published), health.jsonl (health lines, then a
 /// "summary" line), run.jsonl (the SLAM's log), nmea_pty (slave path when publish.nmea is "pty").
+/// With `RunOptions::record_dir` the streams are recorded as fed to the SLAM (recorder.hpp),
+/// for `furrow-slam --euroc DIR` to replay.
 #include <atomic>
 #include <filesystem>
 #include <functional>
@@ -30,6 +32,7 @@
 #include "furrow/slam/system.hpp"
 
 #include "furrow/live/bounded_queue.hpp"
+#include "furrow/live/recorder.hpp"
 #include "furrow/live/robot_config.hpp"
 #include "furrow/live/udp_publisher.hpp"
 
@@ -43,6 +46,14 @@ struct RunOptions {
   std::filesystem::path out;        ///< output folder
   const std::atomic<bool>* stop = nullptr;  ///< set by a signal handler: shut down cleanly
   bool verbose = false;             ///< health lines on stderr too
+  /// Record the sensor streams as fed to the SLAM into this folder (recorder.hpp; created, must
+  /// not hold a recording already). Stamps: CLOCK_MONOTONIC live, the sequence's time in HIL mode.
+  std::optional<std::filesystem::path> record_dir;
+  /// Tracking waits for local mapping after each keyframe (`SystemOptions::deterministic`): the
+  /// run's output then depends only on its input and its feed order, so that `furrow-slam
+  /// --deterministic` replays a recording to the same trajectory. false (default): the
+  /// mapper's BA yields to new keyframes, as a robot needs.
+  bool deterministic = false;
   /// HIL: the rig changed before the SLAM starts (tests relax alignment thresholds).
   std::function<void(slam::RigConfig&)> rig_tweak;
   /// HIL: changes the emulated MPU-9250 before the driver opens it (fault injection in tests).
@@ -75,6 +86,8 @@ struct RunReport {
   double wall_s = 0.0;                    ///< run time [s]
   std::string nmea_pty;                   ///< the pty slave path published to, if any
   slam::System::Stats slam;               ///< the SLAM's counters after finish()
+  bool recording = false;                 ///< RunOptions::record_dir was set
+  RecorderStats record;                   ///< the recording's counters after its finish()
 };
 
 /// Runs until the duration, the end of the HIL sequence or `stop`. Shutdown: the reader threads

@@ -100,6 +100,7 @@ struct HealthSnapshot {
   std::uint64_t nmea_sentences = 0;
   std::uint64_t udp_failed = 0;
   double cpu_s = 0.0;       ///< process CPU time since the start [s]
+  std::string record_json;  ///< the recorder's counters (recorderStatsJson), empty when not recording
 };
 /// The health line as JSON ({"type":"health",...}, no newline).
 std::string healthJson(const HealthSnapshot& h);
