@@ -300,6 +300,42 @@ TEST_CASE("Recorder: full queues drop and count; what it wrote replays in the fe
   fs::remove_all(base);
 }
 
+TEST_CASE("Recorder: write errors during the run are counted and logged, never fatal", "[live][record]") {
+  const fs::path base = freshDir("write_error");
+  const slam::RigConfig rig = slamtest::rig();
+  slam::RunLog log(base / "run.jsonl");
+  live::Recorder rec(base / "rec", rig, {}, &log);
+  // the images' folder replaced by a file: every PNG write fails (as on a full disk)
+  fs::remove_all(base / "rec/mav0/cam0/data");
+  { std::ofstream(base / "rec/mav0/cam0/data") << "x"; }
+  rec.start();
+  for (int k = 0; k < 5; ++k) {
+    slam::StereoImages st;
+    st.t_ns = 1000 + k;
+    st.left = pattern(rig, k);
+    st.right = pattern(rig, k + 1);
+    rec.stereo(st);
+    rec.imu(imu::ImuSampled{1000 + k, Vec3<double>::Zero(), Vec3<double>(0, 0, 9.81)});
+  }
+  const live::RecorderStats st = rec.finish();
+  CHECK(st.write_errors == 5);
+  CHECK(st.stereo == 0);   // a pair is recorded whole or not at all
+  CHECK(st.imu == 5);      // the rest of the recording goes on
+  CHECK_THAT(st.first_error, Contains("cam0/data/1000.png"));
+  CHECK_FALSE(st.complete());
+  const std::string l = readFile(base / "run.jsonl");
+  std::size_t events = 0;
+  for (std::size_t at = l.find("\"record_error\""); at != std::string::npos; at = l.find("\"record_error\"", at + 1)) ++events;
+  CHECK(events == 3);  // the 1st, 2nd and 4th error
+  CHECK(dataLines(base / "rec/mav0/cam1/data.csv").empty());
+  CHECK(fs::is_empty(base / "rec/mav0/cam1/data"));
+  // the lost pairs are out of feed.csv: it names the samples only
+  const std::vector<std::string> feed = dataLines(base / "rec/feed.csv");
+  CHECK(feed.size() == 5);
+  for (const std::string& line : feed) CHECK(line.rfind("imu,", 0) == 0);
+  fs::remove_all(base);
+}
+
 TEST_CASE("Recorder: a fix earlier than the previous one is not recorded (gnss.csv is time-ordered), counted",
           "[live][record]") {
   const fs::path base = freshDir("gnss_order");

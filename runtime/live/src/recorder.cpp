@@ -2,6 +2,7 @@
 
 #include <cerrno>
 #include <cinttypes>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -284,6 +285,7 @@ void Recorder::writeFrame(const slam::StereoImages& st) {
   if (!l || !r) {
     std::error_code ec;
     fs::remove(dir_ / "mav0/cam0/data" / name, ec);  // a pair is recorded whole or not at all
+    lost_pairs_.insert(st.t_ns);
     return;
   }
   const std::string line = std::to_string(st.t_ns) + "," + name + "\n";
@@ -323,6 +325,37 @@ void Recorder::run() {
   }
 }
 
+void Recorder::dropLostPairsFromFeed() {
+  // feed.csv without the "stereo,t" lines of the pairs that could not be written, so that the
+  // rest of the recording still replays (written next to it, then renamed over it)
+  const fs::path tmp = dir_ / "feed.csv.tmp";
+  std::ifstream in(feed_.path);
+  std::FILE* out = std::fopen(tmp.c_str(), "we");
+  if (!in || !out) {
+    if (out) std::fclose(out);
+    error("cannot rewrite " + feed_.path.string() + " without the lost stereo pairs");
+    return;
+  }
+  std::string line;
+  bool ok = true;
+  while (std::getline(in, line)) {
+    if (line.rfind("stereo,", 0) == 0) {
+      const TimeNs t = std::strtoll(line.c_str() + 7, nullptr, 10);
+      if (lost_pairs_.count(t)) continue;
+    }
+    line += '\n';
+    ok = ok && std::fputs(line.c_str(), out) >= 0;
+  }
+  ok = ok && std::fflush(out) == 0 && std::ferror(out) == 0;
+  ok = std::fclose(out) == 0 && ok;
+  std::error_code ec;
+  if (ok) fs::rename(tmp, feed_.path, ec);
+  if (!ok || ec) {
+    fs::remove(tmp, ec);
+    error("cannot rewrite " + feed_.path.string() + " without the lost stereo pairs");
+  }
+}
+
 bool Recorder::closeFile(File& file) {
   if (!file.f) return true;
   const bool ok = std::fflush(file.f) == 0 && std::ferror(file.f) == 0;
@@ -344,6 +377,7 @@ RecorderStats Recorder::finish() {
     run();  // never started: write what was queued on this thread
   }
   for (File* f : {&feed_, &imu_, &cam0_, &cam1_, &gnss_}) closeFile(*f);
+  if (!lost_pairs_.empty()) dropLostPairsFromFeed();
   const RecorderStats s = stats();
   try {
     writeSmallFile(dir_ / "recording.json", "{\"time_base\":\"" + opt_.time_base + "\",\"stats\":" + recorderStatsJson(s) + "}\n");

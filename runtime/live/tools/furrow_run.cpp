@@ -109,6 +109,11 @@ int main(int argc, char** argv) {
   try {
     const furrow::live::RunReport r = furrow::live::runLive(o);
     std::cout << furrow::live::reportJson(r) << "\n";
+    if (r.recording)
+      std::cerr << "furrow-run: recorded " << r.record.imu << " IMU samples, " << r.record.gnss << " GNSS fixes, "
+                << r.record.stereo << " stereo pairs (" << r.record.bytes / 1000000.0 << " MB) into "
+                << o.record_dir->string()
+                << (r.record.complete() ? "" : "; INCOMPLETE: see recording.json (drops, write errors)") << "\n";
     if (!r.nmea_pty.empty()) std::cerr << "furrow-run: NMEA was published on " << r.nmea_pty << "\n";
     std::cerr << "furrow-run: " << r.poses_published << " poses (" << r.geo_poses << " geo-referenced), latency median "
               << r.latency_ms.median << " ms, p99 " << r.latency_ms.p99 << " ms; outputs in " << o.out.string() << "\n";

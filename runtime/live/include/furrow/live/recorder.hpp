@@ -39,13 +39,16 @@
 /// samples (IMU, GNSS and a marker per stereo pair, in call order) share one queue; the images,
 /// whose PNG encoding is the slow part, have their own, shorter one. A write error (disk full)
 /// is counted, kept (the first message) and logged to the run log as a `record_error` event
-/// (the 1st, 2nd, 4th, 8th, ... of them); the run goes on. `finish()` drains both queues, flushes
-/// and closes every file (errors checked) and writes recording.json.
+/// (the 1st, 2nd, 4th, 8th, ... of them); the run goes on. A stereo pair is recorded whole or
+/// not at all; `finish()` drains both queues, flushes and closes every file (errors checked),
+/// takes the pairs a write error lost out of feed.csv (so that the rest still replays) and
+/// writes recording.json.
 #include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <mutex>
+#include <set>
 #include <string>
 #include <thread>
 #include <variant>
@@ -140,6 +143,7 @@ class Recorder {
   void flushAll();
   void error(const std::string& what);
   bool closeFile(File& file);
+  void dropLostPairsFromFeed();
 
   std::filesystem::path dir_;
   RecorderOptions opt_;
@@ -156,6 +160,7 @@ class Recorder {
   std::uint64_t imu_dropped_ = 0, gnss_dropped_ = 0, stereo_dropped_ = 0;  ///< SLAM thread side (guarded by stats_m_)
   TimeNs last_gnss_ns_ = 0;
   bool have_gnss_ = false;
+  std::set<TimeNs> lost_pairs_;  ///< stamps of the pairs a write error lost (writer thread)
 };
 
 /// One JSON object of the counters ({"imu":..,...,"complete":true}).
