@@ -42,7 +42,9 @@ usage:
                   (format: runtime/live/include/furrow/live/recorder.hpp)
   --deterministic tracking waits for local mapping after each keyframe, so that a replay of
                   the recording with furrow-slam --deterministic gives the same trajectory
-                  (default off: the mapper yields to new keyframes, as a robot needs)
+                  (default off: the mapper yields to new keyframes, as a robot needs). On a
+                  slow computer the SLAM may then fall behind the camera and drop frames
+                  (counted); the recording holds what was fed, so the replay still matches
   --verbose       health lines on stderr too
 
 SIGINT / SIGTERM stop the run cleanly: readers joined, SLAM finished, outputs flushed.
