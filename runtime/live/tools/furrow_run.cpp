@@ -21,7 +21,8 @@ const char* usage() {
   return R"(furrow-run: GNSS-stereo-inertial SLAM live on the robot's sensors, or hardware-in-the-loop
 
 usage:
-  furrow-run --config configs/robot/NAME.yaml [--hil SEQUENCE_DIR] [--duration S] [--out DIR] [--verbose]
+  furrow-run --config configs/robot/NAME.yaml [--hil SEQUENCE_DIR] [--duration S] [--out DIR]
+             [--record DIR] [--deterministic] [--verbose]
   furrow-run --help
 
   --config C      robot configuration (keys: runtime/live/include/furrow/live/robot_config.hpp)
@@ -33,6 +34,17 @@ usage:
   --out DIR       outputs (default furrow-run-out): trajectory.tum, published.nmea,
                   health.jsonl (one health line per period, then a summary), run.jsonl,
                   nmea_pty (when publish.nmea is "pty")
+  --record DIR    record the sensor streams as fed to the SLAM into DIR (created; must not hold
+                  a recording already): the EuRoC/ASL layout (mav0/imu0, cam0, cam1 lossless
+                  PNGs), gnss.csv, furrow.yaml (the rig), feed.csv (the SLAM's call order),
+                  recording.json (counts, drops, errors). Stamps: CLOCK_MONOTONIC live, the
+                  sequence's time with --hil. Replay: furrow-slam --euroc DIR --deterministic
+                  (format: runtime/live/include/furrow/live/recorder.hpp)
+  --deterministic tracking waits for local mapping after each keyframe, so that a replay of
+                  the recording with furrow-slam --deterministic gives the same trajectory
+                  (default off: the mapper yields to new keyframes, as a robot needs). On a
+                  slow computer the SLAM may then fall behind the camera and drop frames
+                  (counted); the recording holds what was fed, so the replay still matches
   --verbose       health lines on stderr too
 
 SIGINT / SIGTERM stop the run cleanly: readers joined, SLAM finished, outputs flushed.
@@ -76,6 +88,10 @@ int main(int argc, char** argv) {
           throw furrow::InvalidInput("--duration: '" + v + "' is not a positive number of seconds");
       } else if (k == "--out") {
         o.out = value();
+      } else if (k == "--record") {
+        o.record_dir = value();
+      } else if (k == "--deterministic") {
+        o.deterministic = true;
       } else if (k == "--verbose") {
         o.verbose = true;
       } else {
@@ -95,6 +111,11 @@ int main(int argc, char** argv) {
   try {
     const furrow::live::RunReport r = furrow::live::runLive(o);
     std::cout << furrow::live::reportJson(r) << "\n";
+    if (r.recording)
+      std::cerr << "furrow-run: recorded " << r.record.imu << " IMU samples, " << r.record.gnss << " GNSS fixes, "
+                << r.record.stereo << " stereo pairs (" << r.record.bytes / 1000000.0 << " MB) into "
+                << o.record_dir->string()
+                << (r.record.complete() ? "" : "; INCOMPLETE: see recording.json (drops, write errors)") << "\n";
     if (!r.nmea_pty.empty()) std::cerr << "furrow-run: NMEA was published on " << r.nmea_pty << "\n";
     std::cerr << "furrow-run: " << r.poses_published << " poses (" << r.geo_poses << " geo-referenced), latency median "
               << r.latency_ms.median << " ms, p99 " << r.latency_ms.p99 << " ms; outputs in " << o.out.string() << "\n";
