@@ -41,7 +41,8 @@
 #   SLAM cannot keep up by construction (measured, load ~11: 19 of 301 stereo frames processed,
 #   the rest dropped by the bounded queue, exposure->pose p99 9.9 s, 16 poses published instead
 #   of >= 250; the test then hit its 900 s timeout). Real-time figures mean something only on
-#   the target itself.
+#   the target itself. runtime.live_record and runtime.live_faults run the same real-time HIL
+#   (not run emulated, for the same reason).
 set -euo pipefail
 src="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 jobs="${FURROW_JOBS:-$(nproc 2>/dev/null || echo 2)}"
@@ -106,7 +107,7 @@ cmake -S "$src" -B "$build" "${generator[@]}" "${args[@]}" "${common[@]}" "${ext
 cmake --build "$build" -j "$jobs"
 if [ "$run_tests" -eq 1 ]; then
   mkdir -p "$build/test-tmp"
-  exclude="${FURROW_CROSS_CTEST_EXCLUDE-^runtime\.(slam_system|slam_gnss_faults|live_hil)\$}"
+  exclude="${FURROW_CROSS_CTEST_EXCLUDE-^runtime\.(slam_system|slam_gnss_faults|live_hil|live_record|live_faults)\$}"
   ctest_args=()
   if [ -n "$exclude" ]; then
     ctest_args=(-E "$exclude")

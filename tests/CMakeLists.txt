@@ -137,7 +137,7 @@ if(CMAKE_CROSSCOMPILING AND CMAKE_CROSSCOMPILING_EMULATOR)
 endif()
 # Real-time tests (sensor streams played at their own pace) run alone: beside another test on a
 # 2-core machine the SLAM could fall behind and drop frames for reasons outside the code.
-foreach(t runtime.live_hil runtime.live_record)
+foreach(t runtime.live_hil runtime.live_record runtime.live_faults)
   if(TEST ${t})
     set_tests_properties(${t} PROPERTIES RUN_SERIAL TRUE LABELS "runtime;realtime")
   endif()

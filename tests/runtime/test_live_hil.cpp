@@ -174,8 +174,8 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
     pty_lexer = rx.lexerStats();
   });
   // The UDP listener: count pose and health lines.
-  std::atomic<int> udp_poses{0}, udp_health{0};
-  std::string first_pose_line;
+  std::atomic<int> udp_poses{0}, udp_health{0}, udp_nav{0};
+  std::string first_pose_line, first_nav_line;
   std::thread udp_thread([&] {
     char b[65536];
     while (!done) {
@@ -186,6 +186,8 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
       const std::string s(b, static_cast<std::size_t>(n));
       if (s.rfind("{\"type\":\"pose\"", 0) == 0) {
         if (udp_poses++ == 0) first_pose_line = s;
+      } else if (s.rfind("{\"type\":\"nav\"", 0) == 0) {
+        if (udp_nav++ == 0) first_nav_line = s;
       } else if (s.rfind("{\"type\":\"health\"", 0) == 0) {
         ++udp_health;
       }
@@ -232,7 +234,9 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   CHECK(r.imu_queue.high_water < r.imu_queue.capacity);
   // ---- poses published, geo-referenced once GNSS aligned
   CHECK(r.poses_published >= 250);
-  CHECK(r.geo_poses >= 100);
+  CHECK(r.nmea_epochs >= 190);  // 10 Hz (publish.nmea_rate_hz) from the navigator, for 20 s
+  CHECK(r.geo_poses >= 65);     // of which those after the GNSS alignment (~7 s before the end)
+  CHECK(r.nav_published >= 900);  // the IMU-propagated pose at 50 Hz (publish.nav_rate_hz) over UDP
   CHECK(r.slam.gnss_attached > 0);
   CHECK(r.latency_ms.n == r.poses_published);
   CHECK(r.latency_ms.median > 0.0);
@@ -295,6 +299,8 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   CHECK(udp_poses.load() + 5 >= static_cast<int>(r.poses_published));
   CHECK(udp_health.load() >= 15);
   CHECK(first_pose_line.find("\"tracking\":") != std::string::npos);
+  CHECK(udp_nav.load() + 5 >= static_cast<int>(r.nav_published));
+  CHECK(first_nav_line.find("\"mode\":\"visual\"") != std::string::npos);
   // ---- outputs flushed: the trajectory and the health log end with the summary
   const std::string traj = readFile(out / "trajectory.tum");
   CHECK(static_cast<std::uint64_t>(std::count(traj.begin(), traj.end(), '\n')) == r.poses_published + 1);

@@ -30,6 +30,7 @@ struct Scenario {
   imu::ImuNoise<double> noise{1e-3, 1e-2, 1e-5, 1e-3};
   Vec3<double> bg{0.002, -0.001, 0.003}, ba{0.05, -0.04, 0.08};
   Vec3<double> t_B_A{0.1, 0.0, 1.2};
+  Vec3<double> fix_bias_E = Vec3<double>::Zero();  // the receiver's slow bias [m], in ENU
   NavStated truth;
   Vec3<double> w_prev = Vec3<double>::Zero(), a_prev = -imu::defaultGravity<double>();
   slam::System::GeoReference geo;
@@ -62,7 +63,8 @@ struct Scenario {
             a + ba + sa * Vec3<double>(nd(gen), nd(gen), nd(gen))};
   }
   gnss::Fix fix() {
-    const Vec3<double> p_E = geo.T_E_W * (truth.T_W_B * t_B_A) + Vec3<double>(0.3 * nd(gen), 0.3 * nd(gen), 0.6 * nd(gen));
+    const Vec3<double> p_E =
+        geo.T_E_W * (truth.T_W_B * t_B_A) + fix_bias_E + Vec3<double>(0.3 * nd(gen), 0.3 * nd(gen), 0.6 * nd(gen));
     const gnss::Geodetic g = enu.toGeodetic(p_E);
     gnss::Fix f;
     f.t_ns = truth.t_ns;
@@ -139,6 +141,8 @@ TEST_CASE("Navigator: visual, the camera failing with and without GNSS, and reco
   CHECK(visual > total - 40);  // all but the first frame's latency
   CHECK(nav.stats().frames_reset > 140);
   CHECK(nav.stats().fixes_applied == 0);  // the frames reset it: fixes are the SLAM's while visual
+  CHECK(nav.stats().fixes_learned >= 45);
+  CHECK(nav.gnssOffset().norm() < 0.25);  // unbiased fixes: the learnt offset is noise only
 
   SECTION("the camera fails for 30 s with GNSS: GNSS-inertial, then visual again") {
     std::map<NavMode, int> modes;
@@ -159,6 +163,30 @@ TEST_CASE("Navigator: visual, the camera failing with and without GNSS, and reco
     const double err_back = run(sc, nav, 2.0, true, true, [&](const auto& out) { ++after[out ? out->mode : NavMode::kNone]; });
     CHECK(err_back < 1.0);
     CHECK(after[NavMode::kVisual] > 350);
+  }
+
+  SECTION("biased fixes: the learnt offset keeps the GNSS-inertial pose on the map") {
+    // the receiver 0.8 m off to the east and 0.5 m up, as a DGPS bias or a geo-reference error
+    // is: 40 s more of visual to learn it (4 time constants), then 10 s without the camera
+    sc.fix_bias_E = Vec3<double>(0.8, 0.0, 0.5);
+    run(sc, nav, 40.0, true, true, [](const auto&) {});
+    const Vec3<double> expect_W = sc.geo.T_E_W.so3().inverse() * sc.fix_bias_E;
+    INFO("learnt offset " << nav.gnssOffset().transpose() << ", expected " << expect_W.transpose());
+    CHECK((nav.gnssOffset() - expect_W).norm() < 0.15);
+    // horizontal error in ENU (the fixes' vertical σ is 0.6 m: the height is much looser)
+    double sum = 0;
+    int n = 0, i = 0;
+    run(sc, nav, 10.0, false, true, [&](const auto& out) {
+      if (out && ++i > 1000) {  // the second half: the filter has settled on the fixes
+        const Vec3<double> e = sc.geo.T_E_W.so3() * (out->state.T_W_B.translation() - sc.truth.T_W_B.translation());
+        sum += e.head<2>().norm();
+        ++n;
+      }
+    });
+    INFO("without the camera: mean horizontal error " << sum / n << " m over the last 5 s");
+    REQUIRE(n > 900);
+    CHECK(sum / n < 0.3);  // the fixes are 0.8 m off horizontally: a filter pulled onto them would be there
+    CHECK(nav.stats().fixes_applied >= 45);
   }
 
   SECTION("the camera fails without GNSS: inertial for 5 s, then no pose") {

@@ -4,7 +4,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
+#include <filesystem>
 #include <fstream>
 #include <optional>
 #include <sstream>
@@ -98,16 +100,44 @@ std::vector<NmeaEpoch> loadNmeaEpochs(const fs::path& file, TimeNs seq0_ns) {
   return out;
 }
 
+namespace {
+std::atomic<int> g_player_count{0};
+}
+
 NmeaPtyPlayer::NmeaPtyPlayer(std::vector<NmeaEpoch> epochs, HilClock clock, TimeNs latency_ns, int baud)
     : epochs_(std::move(epochs)), clock_(clock), latency_ns_(latency_ns), baud_(baud) {
+  // The reader opens a symbolic link, as it would a udev name such as /dev/gnss0: a re-opened
+  // pty (after a hang-up) has another slave path, and the link is moved to it.
+  slave_path_ = (std::filesystem::temp_directory_path() /
+                 ("furrow-hil-gnss-" + std::to_string(::getpid()) + "-" + std::to_string(g_player_count++)))
+                    .string();
+  openPty();
+}
+
+void NmeaPtyPlayer::openPty() {
   detail::RawPty pty = detail::openRawPty();
+  const std::string tmp = slave_path_ + ".new";
+  std::error_code ec;
+  std::filesystem::remove(tmp, ec);
+  std::filesystem::create_symlink(pty.slave_path, tmp, ec);
+  if (!ec) std::filesystem::rename(tmp, slave_path_, ec);  // atomic: the link always exists
+  if (ec) {
+    ::close(pty.master_fd);
+    throw Error("HIL: cannot link " + slave_path_ + " to " + pty.slave_path + ": " + ec.message());
+  }
   master_ = pty.master_fd;
-  slave_path_ = std::move(pty.slave_path);
 }
 
 NmeaPtyPlayer::~NmeaPtyPlayer() {
   stop();
   if (master_ >= 0) ::close(master_);
+  std::error_code ec;
+  std::filesystem::remove(slave_path_, ec);
+}
+
+void NmeaPtyPlayer::scheduleHangup(TimeNs at_seq_ns, TimeNs duration_ns) {
+  hangup_at_seq_ns_ = at_seq_ns;
+  hangup_ns_ = std::max<TimeNs>(duration_ns, 0);
 }
 
 void NmeaPtyPlayer::start(TimeNs from, TimeNs to) {
@@ -126,6 +156,25 @@ void NmeaPtyPlayer::run(TimeNs from, TimeNs to) {
   for (const NmeaEpoch& e : epochs_) {
     if (e.t_seq_ns < from) continue;
     if (e.t_seq_ns > to) break;
+    if (hangup_at_seq_ns_ && e.t_seq_ns >= *hangup_at_seq_ns_ && e.t_seq_ns < *hangup_at_seq_ns_ + hangup_ns_) {
+      if (master_ >= 0) {
+        // the receiver unplugged: the master closed (the reader gets a hang-up), its epochs lost
+        ::close(master_);
+        master_ = -1;
+        ++hangups_;
+      }
+      ++epochs_skipped_;
+      continue;
+    }
+    if (master_ < 0 && hangup_at_seq_ns_) {
+      // plugged in again: a new pty behind the same link, from the first epoch after the hang-up
+      if (!sleepUntilMono(clock_.toMono(*hangup_at_seq_ns_ + hangup_ns_), &stop_)) break;
+      try {
+        openPty();
+      } catch (const std::exception&) {
+        break;  // no pty: the player ends (done), the reader keeps retrying
+      }
+    }
     TimeNs t = clock_.toMono(e.t_seq_ns) + latency_ns_;
     if (!sleepUntilMono(t, &stop_)) break;
     // one sentence at a time, each at the time its last byte leaves the UART

@@ -27,6 +27,7 @@
 #include "furrow/gnss/enu.hpp"
 #include "furrow/live/error_backoff.hpp"
 #include "furrow/live/hil.hpp"
+#include "furrow/live/navigator.hpp"
 #include "furrow/live/nmea_publisher.hpp"
 #include "furrow/slam/run_log.hpp"
 #include "tty.hpp"
@@ -45,6 +46,28 @@ constexpr int kFrameWaitMs = 200;
 struct StereoItem {
   slam::StereoImages images;
   TimeNs delivered_ns = 0;  ///< when the reader had the pair [ns]
+};
+
+/// HIL fault: a frame source that swallows the frames stamped in [from_ns, to_ns) [ns]
+/// (CLOCK_MONOTONIC), as a camera that delivers nothing for a while; owns the source it wraps.
+class DropWindowSource final : public drivers::camera::FrameSource {
+ public:
+  DropWindowSource(std::unique_ptr<drivers::camera::FrameSource> src, TimeNs from_ns, TimeNs to_ns,
+                   std::atomic<std::uint64_t>* dropped)
+      : src_(std::move(src)), from_(from_ns), to_(to_ns), dropped_(dropped) {}
+  std::optional<drivers::camera::RawFrame> next(int timeout_ms) override {
+    auto f = src_->next(timeout_ms);
+    if (f && f->t_ns >= from_ && f->t_ns < to_) {
+      ++*dropped_;
+      return std::nullopt;
+    }
+    return f;
+  }
+
+ private:
+  std::unique_ptr<drivers::camera::FrameSource> src_;
+  TimeNs from_, to_;
+  std::atomic<std::uint64_t>* dropped_;
 };
 
 /// A text output written and flushed line by line; throws furrow::Error when it cannot.
@@ -212,7 +235,13 @@ std::string reportJson(const RunReport& r) {
   return "{\"event\":\"summary\",\"imu_samples\":" + std::to_string(r.imu_samples) + ",\"gnss_fixes\":" +
          std::to_string(r.gnss_fixes) + ",\"stereo_frames\":" + std::to_string(r.stereo_frames) +
          ",\"frames_without_imu\":" + std::to_string(r.frames_without_imu) + ",\"poses_published\":" +
-         std::to_string(r.poses_published) + ",\"geo_poses\":" + std::to_string(r.geo_poses) + ",\"nmea_sentences\":" +
+         std::to_string(r.poses_published) + ",\"nmea_epochs\":" + std::to_string(r.nmea_epochs) + ",\"geo_poses\":" + std::to_string(r.geo_poses) +
+         ",\"nav_published\":" + std::to_string(r.nav_published) + ",\"nav\":{\"frames_reset\":" +
+         std::to_string(r.nav.frames_reset) + ",\"frames_ignored\":" + std::to_string(r.nav.frames_ignored) +
+         ",\"fixes_applied\":" + std::to_string(r.nav.fixes_applied) + ",\"fixes_gated\":" +
+         std::to_string(r.nav.fixes_gated) + ",\"fixes_ignored\":" + std::to_string(r.nav.fixes_ignored) +
+         ",\"maps_adopted\":" + std::to_string(r.nav.maps_adopted) + ",\"imu_dropped\":" +
+         std::to_string(r.nav.imu_dropped) + "}" + ",\"nmea_sentences\":" +
          std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"camera_errors\":" + std::to_string(r.camera_errors) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
          std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
          queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + "},\"latency_ms\":{\"n\":" +
@@ -223,7 +252,11 @@ std::string reportJson(const RunReport& r) {
          ",\"bus_errors\":" + std::to_string(r.imu_driver.bus_errors) + ",\"reinits\":" +
          std::to_string(r.imu_driver.reinits) + "},\"gnss_epochs\":" + std::to_string(r.gnss_epochs) +
          ",\"gnss_checksum_failures\":" + std::to_string(r.gnss_checksum_failures) + ",\"hil_gnss_epochs_written\":" +
-         std::to_string(r.hil_gnss_epochs_written) + ",\"slam_frames\":" + std::to_string(r.slam.frames) +
+         std::to_string(r.hil_gnss_epochs_written) + ",\"hil_gnss_hangups\":" + std::to_string(r.hil_gnss_hangups) +
+         ",\"hil_camera_frames_dropped\":" + std::to_string(r.hil_camera_frames_dropped) +
+         ",\"gnss_serial\":{\"opens\":" + std::to_string(r.gnss_serial.opens) + ",\"disconnects\":" +
+         std::to_string(r.gnss_serial.disconnects) + ",\"failed_opens\":" + std::to_string(r.gnss_serial.failed_opens) +
+         "}" + ",\"slam_frames\":" + std::to_string(r.slam.frames) +
          ",\"slam_keyframes\":" + std::to_string(r.slam.keyframes) + ",\"slam_gnss_attached\":" +
          std::to_string(r.slam.gnss_attached) + ",\"stopped_by_signal\":" + (r.stopped_by_signal ? "true" : "false") +
          ",\"clean_shutdown\":" + (r.clean_shutdown ? "true" : "false") + ",\"wall_s\":" + num(r.wall_s, 3) +
@@ -261,6 +294,8 @@ RunReport runLive(const RunOptions& o) {
   if (!fs::is_directory(o.out)) throw Error("--out " + o.out.string() + ": cannot create the folder");
   LineFile traj(o.out / "trajectory.tum"), nmea_log(o.out / "published.nmea"), health_log(o.out / "health.jsonl");
   traj.write("# t[s] x y z qx qy qz qw  (body = IMU pose T_W_B, as published)\n");
+  LineFile nav_traj(o.out / "nav.tum");
+  nav_traj.write("# t[s] x y z qx qy qz qw  (the navigator's body pose T_W_B at each NMEA epoch)\n");
   slam::RunLog log(o.out / "run.jsonl");
   NmeaSink nmea_sink(rc.publish.nmea, rc.publish.nmea_baud);
   if (!nmea_sink.ptyPath().empty()) {
@@ -279,7 +314,7 @@ RunReport runLive(const RunOptions& o) {
   BoundedQueue<drivers::gnss::Solution> gnss_q(static_cast<std::size_t>(rc.queue.gnss));
   BoundedQueue<StereoItem> stereo_q(static_cast<std::size_t>(rc.queue.stereo));
   std::atomic<bool> quit{false}, imu_done{false}, cam_done{false};
-  std::atomic<std::uint64_t> camera_errors{0};
+  std::atomic<std::uint64_t> camera_errors{0}, camera_frames_dropped{0};
   std::string gnss_device = rc.gnss.device;
   std::unique_ptr<NmeaPtyPlayer> nmea_player;
   std::unique_ptr<drivers::imu::Mpu9250Emulator> emulator;
@@ -318,6 +353,20 @@ RunReport runLive(const RunOptions& o) {
     auto r = std::make_unique<PngFrameSource>(seq, PngFrameSource::Camera::kRight, clock, clock.seq0_ns, to_seq);
     left_png = l.get(), right_png = r.get();
     left_src = std::move(l), right_src = std::move(r);
+    const HilFaults& hf = o.hil_faults;
+    auto atMono = [&](double s) { return clock.toMono(clock.seq0_ns + static_cast<TimeNs>(s * 1e9)); };
+    if (hf.camera_drop_s) {  // both eyes (the PNG sources stay alive inside: still watched for the end)
+      const TimeNs a = atMono(hf.camera_drop_s->first), b = atMono(hf.camera_drop_s->first + hf.camera_drop_s->second);
+      left_src = std::make_unique<DropWindowSource>(std::move(left_src), a, b, &camera_frames_dropped);
+      right_src = std::make_unique<DropWindowSource>(std::move(right_src), a, b, &camera_frames_dropped);
+    }
+    if (hf.i2c_errors) {
+      emulator->fail_burst_at_ns = atMono(hf.i2c_errors->first);
+      emulator->fail_burst = hf.i2c_errors->second;
+    }
+    if (hf.gnss_hangup_s)
+      nmea_player->scheduleHangup(clock.seq0_ns + static_cast<TimeNs>(hf.gnss_hangup_s->first * 1e9),
+                                  static_cast<TimeNs>(hf.gnss_hangup_s->second * 1e9));
     if (o.hil_camera_wrap) {
       // The wrapper owns (or drops) the PNG source from here: it is not watched for the end.
       left_src = o.hil_camera_wrap(std::move(left_src));
@@ -345,6 +394,7 @@ RunReport runLive(const RunOptions& o) {
   drivers::imu::Mpu9250Stats imu_stats;
   drivers::gnss::LexerStats lexer_stats;
   drivers::gnss::AssemblerStats asm_stats;
+  drivers::io::SerialStats gnss_serial;
   std::string imu_error;
 
   slam::SystemOptions sopt;
@@ -415,6 +465,7 @@ RunReport runLive(const RunOptions& o) {
     std::lock_guard<std::mutex> lock(stats_m);
     lexer_stats = rx.lexerStats();
     asm_stats = rx.assemblerStats();
+    gnss_serial = port.stats();
   }));
   imu_thread = std::thread(guarded("imu", [&] {
     drivers::imu::Mpu9250 drv(bus, edges, imu_cfg);
@@ -498,79 +549,151 @@ RunReport runLive(const RunOptions& o) {
   std::string last_tracking = "waiting_for_imu";
   RateMeter imu_rate(t_start), gnss_rate(t_start), cam_rate(t_start);
 
-  slam.on_frame = [&](const slam::FramePose& f) {
-    last_tracking = trackingName(f.tracking);
-    if (f.tracking == slam::TrackingState::kWaitingForImu || !f.state.allFinite()) return;
-    traj.write(tumLine(hil_clock ? hil_clock->toSeq(f.t_ns) : f.t_ns, f.state.T_W_B));
-    ++report.poses_published;
+  // ---- the published pose: the navigator (navigator.hpp) between and without SLAM frames
+  NavigatorOptions nopt;
+  nopt.noise = rig.imu_noise;
+  nopt.t_B_A = rig.lever_arm_m;
+  nopt.imu_rate_hz = rig.imu_rate_hz > 0 ? rig.imu_rate_hz : rc.imu.rate_hz;
+  nopt.visual_timeout_s = rc.nav.visual_timeout_s;
+  nopt.gnss_timeout_s = rc.nav.gnss_timeout_s;
+  nopt.max_inertial_s = rc.nav.max_inertial_s;
+  Navigator nav(nopt);
+  // the point whose position is published, in the body frame [m]
+  const Vec3<double> point_B = rc.publish.point == "antenna" ? rig.lever_arm_m
+                               : rc.publish.point == "body"  ? Vec3<double>::Zero()
+                                                             : *rc.publish.point_B_m;
+  NavMode nav_mode = NavMode::kNone;
+  std::string nav_reason;
+  const TimeNs nmea_period_ns = static_cast<TimeNs>(1e9 / rc.publish.nmea_rate_hz);
+  const TimeNs nav_period_ns = rc.publish.nav_rate_hz > 0 ? static_cast<TimeNs>(1e9 / rc.publish.nav_rate_hz) : 0;
+  TimeNs next_nmea_ns = std::numeric_limits<TimeNs>::min(), next_nav_ns = std::numeric_limits<TimeNs>::min();
+
+  // The pose of the published point on the Earth, from a body state in the world frame of a map
+  // with that geo-reference (nullopt: no position).
+  auto geoPose = [&](TimeNs t_ns, const NavStated& x, const std::optional<slam::System::GeoReference>& geo) {
     GeoPose gp;
-    gp.t_ns = f.t_ns;
-    const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
-    const bool geo_ok = geo && geo->map_id == f.map_id && geo->T_E_W.matrix().allFinite();
-    if (geo_ok) {
-      if (!enu || enu_lat != geo->lat_deg || enu_lon != geo->lon_deg || enu_h != geo->h_m) {
-        enu.emplace(gnss::Geodetic{geo->lat_deg, geo->lon_deg, geo->h_m});
-        enu_lat = geo->lat_deg, enu_lon = geo->lon_deg, enu_h = geo->h_m;
-      }
-      const SE3d T_E_B = geo->T_E_W * f.state.T_W_B;
-      const gnss::Geodetic g = enu->toGeodetic(T_E_B.translation());
-      gp.has_position = true;
-      gp.lat_deg = g.lat_deg, gp.lon_deg = g.lon_deg, gp.h_ellipsoid_m = g.h_m;
-      const Vec3<double> fwd = T_E_B.so3() * Vec3<double>(1, 0, 0);  // body x forward
-      double hd = std::atan2(fwd.x(), fwd.y()) * 180.0 / M_PI;
-      gp.heading_deg = hd < 0 ? hd + 360.0 : hd;
-      const Vec3<double> v_E = geo->T_E_W.so3() * f.state.v_W;
-      gp.speed_m_s = std::hypot(v_E.x(), v_E.y());
-      if (gp.speed_m_s > 0.1) {
-        double c = std::atan2(v_E.x(), v_E.y()) * 180.0 / M_PI;
-        gp.course_deg = c < 0 ? c + 360.0 : c;
-      }
+    gp.t_ns = t_ns;
+    if (!geo || !geo->T_E_W.matrix().allFinite()) return gp;
+    if (!enu || enu_lat != geo->lat_deg || enu_lon != geo->lon_deg || enu_h != geo->h_m) {
+      enu.emplace(gnss::Geodetic{geo->lat_deg, geo->lon_deg, geo->h_m});
+      enu_lat = geo->lat_deg, enu_lon = geo->lon_deg, enu_h = geo->h_m;
     }
+    const SE3d T_E_B = geo->T_E_W * x.T_W_B;
+    const gnss::Geodetic g = enu->toGeodetic(T_E_B * point_B);
+    gp.has_position = true;
+    gp.lat_deg = g.lat_deg, gp.lon_deg = g.lon_deg, gp.h_ellipsoid_m = g.h_m;
+    const Vec3<double> fwd = T_E_B.so3() * Vec3<double>(1, 0, 0);  // body x forward
+    double hd = std::atan2(fwd.x(), fwd.y()) * 180.0 / M_PI;
+    gp.heading_deg = hd < 0 ? hd + 360.0 : hd;
+    // the point's velocity: v + R (ω × t_B_P) is left out (ω is not in the state; < 1 cm/s here)
+    const Vec3<double> v_E = geo->T_E_W.so3() * x.v_W;
+    gp.speed_m_s = std::hypot(v_E.x(), v_E.y());
+    if (gp.speed_m_s > 0.1) {
+      double c = std::atan2(v_E.x(), v_E.y()) * 180.0 / M_PI;
+      gp.course_deg = c < 0 ? c + 360.0 : c;
+    }
+    return gp;
+  };
+  // GGA quality, satellites and HDOP of a pose that is `corrected` (by vision or GNSS, not dead
+  // reckoning), at time t_ns.
+  auto quality = [&](GeoPose& gp, TimeNs t_ns, bool pose_valid, bool corrected) {
     QualityInputs qi;
-    qi.pose_valid = f.tracking == slam::TrackingState::kOk || f.tracking == slam::TrackingState::kImuOnly;
-    qi.visual_ok = f.tracking == slam::TrackingState::kOk;
-    qi.geo_referenced = geo_ok;
+    qi.pose_valid = pose_valid;
+    qi.visual_ok = corrected;
+    qi.geo_referenced = gp.has_position;
     if (last_fix) {
-      qi.since_gnss_s = std::max(0.0, static_cast<double>(f.t_ns - last_fix->t_ns) * 1e-9);
+      qi.since_gnss_s = std::max(0.0, static_cast<double>(t_ns - last_fix->t_ns) * 1e-9);
       qi.gnss_quality_code = last_fix->code;
       qi.gnss_sigma_h_m = last_fix->sigma_h_m;
       qi.gnss_satellites = last_fix->sats;
     }
     const DerivedQuality dq = deriveQuality(qi, qpolicy);
-    gp.quality = dq.quality;
+    gp.quality = gp.has_position ? dq.quality : NmeaQuality::kInvalid;
     gp.satellites = dq.satellites;
     gp.hdop = dq.hdop;
-    if (!gp.has_position) gp.quality = NmeaQuality::kInvalid;
-    const std::int64_t t_utc = utc.utcFromMono(f.t_ns);
-    // HIL: the sequence's UTC is not the system's; no sentence until GNSS gave the time
-    if (!o.hil_dir || utc.fromGnss()) {
-      const std::string sentences = formatPose(gp, t_utc, nmea_opt);
-      nmea_sink.write(sentences);
-      nmea_log.write(sentences);
-      for (char c : sentences) report.nmea_sentences += c == '\n';
-    }
-    if (gp.quality != NmeaQuality::kInvalid) ++report.geo_poses;
+  };
+  auto poseJson = [&](const char* type, TimeNs t_ns, std::int64_t t_utc, const NavStated& x, int map_id,
+                      const GeoPose& gp) {
+    const auto& T = x.T_W_B;
+    const auto q = T.so3().quaternion();
+    return std::string("{\"type\":\"") + type + "\",\"t_ns\":" + std::to_string(t_ns) + ",\"t_utc_ns\":" +
+           std::to_string(t_utc) + ",\"map_id\":" + std::to_string(map_id) + ",\"p_W_m\":[" +
+           num(T.translation().x(), 4) + "," + num(T.translation().y(), 4) + "," + num(T.translation().z(), 4) +
+           "],\"q_W_B\":[" + num(q.x(), 6) + "," + num(q.y(), 6) + "," + num(q.z(), 6) + "," + num(q.w(), 6) +
+           "],\"v_W_m_s\":[" + num(x.v_W.x(), 4) + "," + num(x.v_W.y(), 4) + "," + num(x.v_W.z(), 4) + "]" +
+           (gp.has_position ? ",\"lat_deg\":" + num(gp.lat_deg, 9) + ",\"lon_deg\":" + num(gp.lon_deg, 9) +
+                                  ",\"h_ellipsoid_m\":" + num(gp.h_ellipsoid_m, 4) + ",\"heading_deg\":" +
+                                  num(gp.heading_deg.value_or(NAN), 3)
+                            : std::string(",\"lat_deg\":null,\"lon_deg\":null,\"h_ellipsoid_m\":null,\"heading_deg\":null")) +
+           ",\"speed_m_s\":" + num(gp.speed_m_s, 3) + ",\"quality\":" + std::to_string(static_cast<int>(gp.quality)) +
+           ",\"hdop\":" + num(gp.hdop, 1);
+  };
+
+  // Every SLAM frame: trajectory.tum, the frame-rate "pose" JSON line, the latency from exposure,
+  // and the navigator reset to it.
+  slam.on_frame = [&](const slam::FramePose& f) {
+    last_tracking = trackingName(f.tracking);
+    if (f.tracking == slam::TrackingState::kWaitingForImu || !f.state.allFinite()) return;
+    const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
+    nav.addFrame(f, geo);
+    traj.write(tumLine(hil_clock ? hil_clock->toSeq(f.t_ns) : f.t_ns, f.state.T_W_B));
+    ++report.poses_published;
     const TimeNs now = monotonicNowNs();
     const double lat_ms = static_cast<double>(now - exposure_ns) * 1e-6;
     recent_latency.add(lat_ms);
     all_latency.push_back(lat_ms);
     if (udp) {
-      const auto& T = f.state.T_W_B;
-      const auto q = T.so3().quaternion();
-      std::string j = "{\"type\":\"pose\",\"t_ns\":" + std::to_string(f.t_ns) + ",\"t_utc_ns\":" + std::to_string(t_utc) +
-                      ",\"map_id\":" + std::to_string(f.map_id) + ",\"tracking\":\"" + trackingName(f.tracking) +
-                      "\",\"keyframe\":" + (f.keyframe ? "true" : "false") + ",\"p_W_m\":[" + num(T.translation().x(), 4) +
-                      "," + num(T.translation().y(), 4) + "," + num(T.translation().z(), 4) + "],\"q_W_B\":[" +
-                      num(q.x(), 6) + "," + num(q.y(), 6) + "," + num(q.z(), 6) + "," + num(q.w(), 6) + "],\"v_W_m_s\":[" +
-                      num(f.state.v_W.x(), 4) + "," + num(f.state.v_W.y(), 4) + "," + num(f.state.v_W.z(), 4) + "]";
-      if (gp.has_position)
-        j += ",\"lat_deg\":" + num(gp.lat_deg, 9) + ",\"lon_deg\":" + num(gp.lon_deg, 9) + ",\"h_ellipsoid_m\":" +
-             num(gp.h_ellipsoid_m, 4) + ",\"heading_deg\":" + num(gp.heading_deg.value_or(NAN), 3);
-      else
-        j += ",\"lat_deg\":null,\"lon_deg\":null,\"h_ellipsoid_m\":null,\"heading_deg\":null";
-      j += ",\"speed_m_s\":" + num(gp.speed_m_s, 3) + ",\"quality\":" + std::to_string(static_cast<int>(gp.quality)) +
-           ",\"hdop\":" + num(gp.hdop, 1) + ",\"latency_ms\":" + num(lat_ms, 3) + "}";
-      udp->send(j);
+      GeoPose gp = geoPose(f.t_ns, f.state, geo && geo->map_id == f.map_id ? geo : std::nullopt);
+      quality(gp, f.t_ns, f.tracking == slam::TrackingState::kOk || f.tracking == slam::TrackingState::kImuOnly,
+              f.tracking == slam::TrackingState::kOk);
+      udp->send(poseJson("pose", f.t_ns, utc.utcFromMono(f.t_ns), f.state, f.map_id, gp) + ",\"tracking\":\"" +
+                trackingName(f.tracking) + "\",\"keyframe\":" + (f.keyframe ? "true" : "false") + ",\"latency_ms\":" +
+                num(lat_ms, 3) + "}");
+    }
+  };
+
+  // After IMU data: the navigator's pose as NMEA (publish.nmea_rate_hz) and "nav" JSON lines
+  // (publish.nav_rate_hz), stamped with the newest IMU sample; a mode change is logged.
+  auto publishNav = [&]() {
+    const std::optional<NavOutput> out = nav.current();
+    const NavMode m = out ? out->mode : NavMode::kNone;
+    if (m != nav_mode) {
+      log.write(slam::JsonLine("nav_mode")
+                    .add("from", toString(nav_mode))
+                    .add("to", toString(m))
+                    .add("t_ns", out ? out->t_ns : static_cast<std::int64_t>(monotonicNowNs()))
+                    .add("tracking", last_tracking));
+      nav_mode = m;
+    }
+    if (!out) return;  // no pose: nothing published (the health line says why)
+    const bool nmea_due = out->t_ns >= next_nmea_ns, nav_due = udp && nav_period_ns > 0 && out->t_ns >= next_nav_ns;
+    if (!nmea_due && !nav_due) return;
+    GeoPose gp = geoPose(out->t_ns, out->state, out->geo);
+    quality(gp, out->t_ns, true, m == NavMode::kVisual || m == NavMode::kGnssInertial);
+    const std::int64_t t_utc = utc.utcFromMono(out->t_ns);
+    if (nmea_due) {
+      // on the grid of the period (a late call does not shift the following epochs)
+      next_nmea_ns = next_nmea_ns == std::numeric_limits<TimeNs>::min() || out->t_ns - next_nmea_ns > nmea_period_ns
+                         ? out->t_ns + nmea_period_ns
+                         : next_nmea_ns + nmea_period_ns;
+      // HIL: the sequence's UTC is not the system's; no sentence until GNSS gave the time
+      if (!o.hil_dir || utc.fromGnss()) {
+        const std::string sentences = formatPose(gp, t_utc, nmea_opt);
+        nmea_sink.write(sentences);
+        nmea_log.write(sentences);
+        for (char c : sentences) report.nmea_sentences += c == '\n';
+        ++report.nmea_epochs;
+        if (gp.quality != NmeaQuality::kInvalid) ++report.geo_poses;
+      }
+      nav_traj.write(tumLine(hil_clock ? hil_clock->toSeq(out->t_ns) : out->t_ns, out->state.T_W_B));
+    }
+    if (nav_due) {
+      next_nav_ns = next_nav_ns == std::numeric_limits<TimeNs>::min() || out->t_ns - next_nav_ns > nav_period_ns
+                        ? out->t_ns + nav_period_ns
+                        : next_nav_ns + nav_period_ns;
+      udp->send(poseJson("nav", out->t_ns, t_utc, out->state, out->map_id, gp) + ",\"mode\":\"" + toString(m) +
+                "\",\"since_correction_s\":" + num(out->since_correction_s, 3) + "}");
+      ++report.nav_published;
     }
   };
 
@@ -593,6 +716,7 @@ RunReport runLive(const RunOptions& o) {
     }
     const auto before = slam.stats().gnss_rejected;
     slam.addGnss(fix);
+    nav.addGnss(fix);
     ++report.gnss_fixes;
     if (recorder) {
       gnss::Fix r = fix;
@@ -611,6 +735,8 @@ RunReport runLive(const RunOptions& o) {
     ++report.imu_samples;
     if (recorder) recorder->imu(imu::ImuSampled{recT(s.t_ns), s.gyro_rad_s, s.accel_m_s2});
     imu_rate.addStamped(s.t_ns, monotonicNowNs());
+    nav.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
+    publishNav();
   };
   // A stereo pair from the queue waits in `pending` until the IMU data covers its time.
   auto takeStereo = [&](StereoItem&& st) {
@@ -664,8 +790,13 @@ RunReport runLive(const RunOptions& o) {
     const bool imu_silent = h.sensors[0].silent_s > 0.5;
     const bool gnss_silent = h.sensors[1].silent_s > 3.0 / std::max(rc.gnss.rate_hz, 0.1) + 1.0;
     const bool cam_silent = h.sensors[2].silent_s > 1.0;
+    // what the published pose is (the navigator's mode), and why when degraded
+    const std::string why = std::string(cam_silent ? "camera silent" : "visual tracking lost") +
+                            (gnss_silent ? ", gnss silent" : "");
     if (imu_silent) h.mode = "no_imu: pose not published";
-    else if (cam_silent) h.mode = "camera_silent: no visual tracking";
+    else if (nav_mode == NavMode::kGnssInertial) h.mode = "gnss_inertial (" + why + ")";
+    else if (nav_mode == NavMode::kInertial) h.mode = "inertial (" + why + "; at most " + num(rc.nav.max_inertial_s, 1) + " s)";
+    else if (nav_mode == NavMode::kNone) h.mode = last_tracking == "waiting_for_imu" ? "starting" : "no_pose: pose not published (" + why + ")";
     else if (mode == slam::FusionMode::kVi) h.mode = "stereo_inertial";
     else if (gnss_silent) h.mode = "stereo_inertial (gnss silent)";
     else h.mode = "gnss_stereo_inertial";
@@ -755,18 +886,24 @@ RunReport runLive(const RunOptions& o) {
     std::lock_guard<std::mutex> lock(stats_m);
     report.imu_driver = imu_stats;
     report.gnss_epochs = asm_stats.epochs;
+    report.gnss_serial = gnss_serial;
     report.gnss_checksum_failures = lexer_stats.nmea_checksum_failures;
     if (!imu_error.empty()) log.write(slam::JsonLine("imu_error").add("what", imu_error));
   }
   report.camera_errors = camera_errors.load();
-  if (nmea_player) report.hil_gnss_epochs_written = nmea_player->epochsWritten();
+  if (nmea_player) {
+    report.hil_gnss_epochs_written = nmea_player->epochsWritten();
+    report.hil_gnss_hangups = nmea_player->hangups();
+  }
+  report.hil_camera_frames_dropped = camera_frames_dropped.load();
   report.nmea_dropped_bytes = nmea_sink.droppedBytes();
   report.udp_sent = udp ? udp->sent() : 0;
   report.udp_failed = udp ? udp->failed() : 0;
   report.slam = slam.stats();
+  report.nav = nav.stats();
   report.stopped_by_signal = stopped;
   report.wall_s = static_cast<double>(monotonicNowNs() - t_start) * 1e-9;
-  const bool closed = traj.close() && nmea_log.close();
+  const bool closed = traj.close() && nmea_log.close() && nav_traj.close();
   report.clean_shutdown = closed;
   health_log.write(reportJson(report) + "\n");
   report.clean_shutdown = health_log.close() && closed;

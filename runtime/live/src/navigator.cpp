@@ -4,6 +4,8 @@
 #include <cmath>
 #include <string>
 
+#include <Eigen/Cholesky>
+
 #include "furrow/common/error.hpp"
 
 namespace furrow::live {
@@ -30,7 +32,8 @@ TimeNs toNs(double s) { return static_cast<TimeNs>(std::llround(s * 1e9)); }
 }  // namespace
 
 Navigator::Navigator(const NavigatorOptions& options) : o_(options), filter_(filterOptions(options)) {
-  for (double v : {o_.visual_timeout_s, o_.gnss_timeout_s, o_.max_inertial_s, o_.history_s, o_.imu_rate_hz})
+  for (double v : {o_.visual_timeout_s, o_.gnss_timeout_s, o_.max_inertial_s, o_.history_s, o_.imu_rate_hz,
+                   o_.gnss_offset_tau_s})
     if (!(v > 0) || !std::isfinite(v)) throw InvalidInput("Navigator: timeouts, history and IMU rate must be > 0");
   for (double v : {o_.sigma_tilt_rad, o_.sigma_yaw_rad, o_.sigma_pos_m, o_.sigma_vel_m_s, o_.sigma_bg_rad_s,
                    o_.sigma_ba_m_s2})
@@ -156,6 +159,8 @@ void Navigator::addFrame(const slam::FramePose& f, const std::optional<slam::Sys
     map_id_ = f.map_id;
     geo_.reset();
     enu_.reset();
+    offset_W_.setZero();  // another world frame: learnt again
+    have_offset_ = false;
   }
   if (geo_for_frame) {
     const bool moved = !geo_ || geo_->lat_deg != geo->lat_deg || geo_->lon_deg != geo->lon_deg || geo_->h_m != geo->h_m;
@@ -168,19 +173,64 @@ void Navigator::addFrame(const slam::FramePose& f, const std::optional<slam::Sys
   ++stats_.frames_reset;
 }
 
+std::optional<NavStated> Navigator::stateAt(TimeNs t) const {
+  if (size_ < 2 || t < slot(0).sample.t_ns || t > slot(size_ - 1).sample.t_ns) return std::nullopt;
+  std::size_t k = size_ - 1;
+  while (k > 0 && slot(k).sample.t_ns > t) --k;
+  const Slot& a = slot(k);
+  const Slot& b = slot(std::min(k + 1, size_ - 1));
+  if (!a.valid || !b.valid) return std::nullopt;
+  const TimeNs span = b.sample.t_ns - a.sample.t_ns;
+  const double w = span > 0 ? static_cast<double>(t - a.sample.t_ns) / static_cast<double>(span) : 0.0;
+  NavStated x = a.state;
+  x.t_ns = t;
+  x.T_W_B = SE3d(SO3d::interpolate(a.state.T_W_B.so3(), b.state.T_W_B.so3(), w),
+                 (1 - w) * a.state.T_W_B.translation() + w * b.state.T_W_B.translation());
+  x.v_W = (1 - w) * a.state.v_W + w * b.state.v_W;
+  return x;
+}
+
 void Navigator::addGnss(const gnss::Fix& fix) {
-  // Fixes correct the filter only between visual frames: after the last tracked frame, and not
-  // while frames still come (each frame resets the filter; the SLAM uses the fixes itself).
-  if (!geo_ || !enu_ || !filter_.initialised() || mode() == NavMode::kVisual || fix.t_ns <= last_visual_ns_ ||
-      fix.quality == gnss::FixQuality::kNone) {
+  if (!geo_ || !enu_ || !filter_.initialised() || fix.quality == gnss::FixQuality::kNone) {
     ++stats_.fixes_ignored;
     return;
   }
   const SO3<double> R_W_E = geo_->T_E_W.so3().inverse();
   const Vec3<double> z_W = geo_->T_E_W.inverse() * enu_->toEnu(fix);
   const Mat3<double> cov_W = R_W_E.matrix() * fix.cov_enu_m2 * R_W_E.matrix().transpose();
+  if (!z_W.allFinite() || !cov_W.allFinite()) {
+    ++stats_.fixes_invalid;
+    return;
+  }
+  if (mode() == NavMode::kVisual || fix.t_ns <= last_visual_ns_) {
+    // Visual: the fix does not correct the pose (each frame resets it; the SLAM fuses the fixes
+    // itself) but teaches the offset between the fixes and the map: a low-pass of z − h(x) with
+    // time constant gnss_offset_tau_s, gated at 5σ of the fix against the current offset.
+    const std::optional<NavStated> x = stateAt(fix.t_ns);
+    if (!x) {
+      ++stats_.fixes_ignored;
+      return;
+    }
+    const Vec3<double> r = z_W - Filter::antennaPosition(*x, o_.t_B_A);
+    const Vec3<double> e = r - offset_W_;
+    const Eigen::LDLT<Mat3<double>> ldlt(cov_W);
+    const double chi2 = ldlt.info() == Eigen::Success ? e.dot(ldlt.solve(e)) : NAN;
+    if (have_offset_ && !(chi2 <= 25.0)) {
+      ++stats_.fixes_ignored;
+      return;
+    }
+    const double dt = have_offset_ ? std::max(0.0, static_cast<double>(fix.t_ns - offset_t_ns_) * 1e-9) : 0.0;
+    const double a = have_offset_ ? 1.0 - std::exp(-dt / o_.gnss_offset_tau_s) : 1.0;
+    offset_W_ += a * e;
+    offset_t_ns_ = std::max(offset_t_ns_, fix.t_ns);
+    have_offset_ = true;
+    ++stats_.fixes_learned;
+    return;
+  }
+  // Not visual: the fix, less the learnt offset, corrects the filter at its own time.
+  const Vec3<double> z = z_W - offset_W_;
   Filter::UpdateResult res;
-  if (!rewriteFrom(fix.t_ns, [&](Filter& flt) { res = flt.updatePosition(z_W, cov_W, o_.t_B_A); })) {
+  if (!rewriteFrom(fix.t_ns, [&](Filter& flt) { res = flt.updatePosition(z, cov_W, o_.t_B_A); })) {
     ++stats_.fixes_ignored;
     return;
   }

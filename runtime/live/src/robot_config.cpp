@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
+#include <cmath>
+#include <cstdlib>
 
 #include "furrow/common/error.hpp"
 #include "furrow/drivers/io/serial_port.hpp"
@@ -71,6 +73,32 @@ RobotConfig loadRobotConfig(const fs::path& file) {
     k.failKey("publish.udp_address", "'" + c.publish.udp_address + "' is not a numeric IPv4 address");
   c.publish.udp_port = k.integer("publish.udp_port", c.publish.udp_port, 0, 65535);
   c.publish.health_period_s = k.number("publish.health_period_s", c.publish.health_period_s, 0.1, 3600.0, "s");
+  c.publish.point = k.text("publish.point", c.publish.point);
+  if (c.publish.point != "antenna" && c.publish.point != "body") {
+    // "x,y,z": three finite numbers [m], comma-separated
+    Vec3<double> v;
+    std::size_t at = 0;
+    bool ok = true;
+    for (int i = 0; i < 3 && ok; ++i) {
+      const std::size_t end = i < 2 ? c.publish.point.find(',', at) : c.publish.point.size();
+      if (end == std::string::npos) {
+        ok = false;
+        break;
+      }
+      const std::string f = c.publish.point.substr(at, end - at);
+      char* stop = nullptr;
+      v[i] = std::strtod(f.c_str(), &stop);
+      ok = !f.empty() && stop && *stop == '\0' && std::isfinite(v[i]) && std::abs(v[i]) <= 100.0;
+      at = end + 1;
+    }
+    if (!ok) k.failKey("publish.point", "'" + c.publish.point + "' is not antenna, body or x,y,z in metres (|x| <= 100)");
+    c.publish.point_B_m = v;
+  }
+  c.publish.nmea_rate_hz = k.number("publish.nmea_rate_hz", c.publish.nmea_rate_hz, 1.0, 50.0, "Hz");
+  c.publish.nav_rate_hz = k.number("publish.nav_rate_hz", c.publish.nav_rate_hz, 0.0, 1000.0, "Hz");
+  c.nav.visual_timeout_s = k.number("nav.visual_timeout_s", c.nav.visual_timeout_s, 0.05, 60.0, "s");
+  c.nav.gnss_timeout_s = k.number("nav.gnss_timeout_s", c.nav.gnss_timeout_s, 0.1, 60.0, "s");
+  c.nav.max_inertial_s = k.number("nav.max_inertial_s", c.nav.max_inertial_s, 0.1, 600.0, "s");
   c.hil.gnss_latency_ms = k.number("hil.gnss_latency_ms", c.hil.gnss_latency_ms, 0.0, 1000.0, "ms");
   c.hil.start_delay_s = k.number("hil.start_delay_s", c.hil.start_delay_s, 0.0, 60.0, "s");
   k.rejectUnknown({}, " (see runtime/live/include/furrow/live/robot_config.hpp)");

@@ -22,7 +22,7 @@ const char* usage() {
 
 usage:
   furrow-run --config configs/robot/NAME.yaml [--hil SEQUENCE_DIR] [--duration S] [--out DIR]
-             [--record DIR] [--deterministic] [--verbose]
+             [--record DIR] [--deterministic] [--verbose] [--hil-fault F ...]
   furrow-run --help
 
   --config C      robot configuration (keys: runtime/live/include/furrow/live/robot_config.hpp)
@@ -31,9 +31,14 @@ usage:
                   the Mpu9250 driver, mav0/cam0+cam1 PNGs as frame sources; the rig is
                   DIR/furrow.yaml
   --duration S    stop after S seconds (default: the end of the sequence, or SIGINT/SIGTERM)
-  --out DIR       outputs (default furrow-run-out): trajectory.tum, published.nmea,
+  --out DIR       outputs (default furrow-run-out): trajectory.tum (every SLAM frame),
+                  nav.tum (the navigator's pose at every NMEA epoch), published.nmea,
                   health.jsonl (one health line per period, then a summary), run.jsonl,
                   nmea_pty (when publish.nmea is "pty")
+  --hil-fault F   with --hil, inject a fault; F is gnss:AT:FOR (the receiver's pty closed at AT
+                  seconds after the sequence start for FOR seconds, then a new one), i2c:AT:N
+                  (N consecutive failed I2C transactions) or camera:AT:FOR (no frames); one
+                  of each kind at most
   --record DIR    record the sensor streams as fed to the SLAM into DIR (created; must not hold
                   a recording already): the EuRoC/ASL layout (mav0/imu0, cam0, cam1 lossless
                   PNGs), gnss.csv, furrow.yaml (the rig), feed.csv (the SLAM's call order),
@@ -94,11 +99,38 @@ int main(int argc, char** argv) {
         o.deterministic = true;
       } else if (k == "--verbose") {
         o.verbose = true;
+      } else if (k == "--hil-fault") {
+        const std::string v = value();
+        const std::size_t c1 = v.find(':'), c2 = c1 == std::string::npos ? c1 : v.find(':', c1 + 1);
+        auto bad = [&] {
+          return furrow::InvalidInput("--hil-fault '" + v + "': expected gnss:AT:FOR, i2c:AT:N or camera:AT:FOR (seconds)");
+        };
+        if (c2 == std::string::npos) throw bad();
+        const std::string kind = v.substr(0, c1), a = v.substr(c1 + 1, c2 - c1 - 1), b = v.substr(c2 + 1);
+        auto number = [&](const std::string& t) {
+          std::size_t used = 0;
+          double x = NAN;
+          try {
+            x = std::stod(t, &used);
+          } catch (const std::exception&) {
+            used = 0;
+          }
+          if (t.empty() || used != t.size() || !std::isfinite(x) || x < 0 || x > 1e6) throw bad();
+          return x;
+        };
+        const double at = number(a), val = number(b);
+        if (kind == "gnss" && !o.hil_faults.gnss_hangup_s) o.hil_faults.gnss_hangup_s = std::make_pair(at, val);
+        else if (kind == "i2c" && !o.hil_faults.i2c_errors && val >= 1 && val == std::floor(val))
+          o.hil_faults.i2c_errors = std::make_pair(at, static_cast<int>(val));
+        else if (kind == "camera" && !o.hil_faults.camera_drop_s) o.hil_faults.camera_drop_s = std::make_pair(at, val);
+        else throw bad();
       } else {
         throw furrow::InvalidInput("unknown argument '" + k + "' (see furrow-run --help)");
       }
     }
     if (config.empty()) throw furrow::InvalidInput("missing --config");
+    if (!o.hil_dir && (o.hil_faults.gnss_hangup_s || o.hil_faults.i2c_errors || o.hil_faults.camera_drop_s))
+      throw furrow::InvalidInput("--hil-fault needs --hil");
     o.robot = furrow::live::loadRobotConfig(config);
   } catch (const furrow::Error& e) {
     std::cerr << "furrow-run: " << e.what() << "\n";

@@ -16,6 +16,7 @@
 /// CLOCK_MONOTONIC t_mono = t_seq − seq0 + mono0 (`HilClock`).
 #include <atomic>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -71,8 +72,17 @@ class NmeaPtyPlayer {
   NmeaPtyPlayer(const NmeaPtyPlayer&) = delete;
   NmeaPtyPlayer& operator=(const NmeaPtyPlayer&) = delete;
 
-  /// The pty's slave device, which the GNSS reader opens.
+  /// The device the GNSS reader opens: a symbolic link (in the temporary folder) to the pty's
+  /// slave side, moved to the new pty when one is opened after a hang-up.
   const std::string& slavePath() const { return slave_path_; }
+  /// Fault injection, before `start`: the epochs with sequence times in [at_seq_ns,
+  /// at_seq_ns + duration_ns) [ns] are not written; at the first of them the master side is
+  /// closed (the reader sees a hang-up, as when a USB receiver is unplugged), and at the end a
+  /// new pty is opened behind the same link (plugged in again).
+  void scheduleHangup(TimeNs at_seq_ns, TimeNs duration_ns);
+  /// Hang-ups done / epochs not written because of them.
+  std::uint64_t hangups() const { return hangups_.load(); }
+  std::uint64_t epochsSkipped() const { return epochs_skipped_.load(); }
   /// Starts playing epochs with sequence times in [from_seq_ns, to_seq_ns] [ns].
   void start(TimeNs from_seq_ns, TimeNs to_seq_ns);
   /// Stops the playing thread and waits for it (the epoch being written is cut short).
@@ -86,6 +96,7 @@ class NmeaPtyPlayer {
 
  private:
   void run(TimeNs from, TimeNs to);
+  void openPty();  // a new pty, the link moved to its slave; throws furrow::Error
   std::vector<NmeaEpoch> epochs_;
   HilClock clock_;
   TimeNs latency_ns_;
@@ -95,6 +106,9 @@ class NmeaPtyPlayer {
   std::thread thread_;
   std::atomic<bool> stop_{false}, done_{false};
   std::atomic<std::uint64_t> epochs_written_{0}, bytes_written_{0};
+  std::optional<TimeNs> hangup_at_seq_ns_;
+  TimeNs hangup_ns_ = 0;
+  std::atomic<std::uint64_t> hangups_{0}, epochs_skipped_{0};
 };
 
 /// PNG frames of one camera of a sequence's stereo pairs, served at their time stamps.

@@ -24,19 +24,35 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "furrow/drivers/camera/frames.hpp"
 #include "furrow/drivers/imu/mpu9250.hpp"
 #include "furrow/drivers/imu/mpu9250_emulator.hpp"
+#include "furrow/drivers/io/serial_port.hpp"
 #include "furrow/slam/config.hpp"
 #include "furrow/slam/system.hpp"
 
 #include "furrow/live/bounded_queue.hpp"
+#include "furrow/live/navigator.hpp"
 #include "furrow/live/recorder.hpp"
 #include "furrow/live/robot_config.hpp"
 #include "furrow/live/udp_publisher.hpp"
 
 namespace furrow::live {
+
+/// Faults injected into a HIL run, each at a time after the sequence's first sample [s]
+/// (fault-injection tests and bench/live/hil_faults.sh).
+struct HilFaults {
+  /// The GNSS receiver unplugged: its pty closed at `first` for `second` [s], then a new one
+  /// behind the same device link (NmeaPtyPlayer::scheduleHangup).
+  std::optional<std::pair<double, double>> gnss_hangup_s;
+  /// `second` consecutive failed I2C transactions from `first` [s] (the MPU-9250 emulator).
+  std::optional<std::pair<double, int>> i2c_errors;
+  /// Both cameras deliver nothing from `first` for `second` [s] (frames lost, as a blinded or
+  /// hung camera).
+  std::optional<std::pair<double, double>> camera_drop_s;
+};
 
 /// What `runLive` runs.
 struct RunOptions {
@@ -62,6 +78,7 @@ struct RunOptions {
   /// A wrapped run does not end at the end of the sequence's images: set duration_s.
   std::function<std::unique_ptr<drivers::camera::FrameSource>(std::unique_ptr<drivers::camera::FrameSource>)>
       hil_camera_wrap;
+  HilFaults hil_faults;  ///< HIL: faults injected mid-run
 };
 
 /// What a run did (also the "summary" line of health.jsonl, `reportJson`).
@@ -69,7 +86,10 @@ struct RunReport {
   std::uint64_t imu_samples = 0, gnss_fixes = 0, stereo_frames = 0;  ///< fed to the SLAM
   std::uint64_t frames_without_imu = 0;   ///< stereo pairs dropped: IMU never covered them
   std::uint64_t poses_published = 0;      ///< frames with a pose (trajectory.tum lines)
-  std::uint64_t geo_poses = 0;            ///< poses published with a position (NMEA quality > 0)
+  std::uint64_t nmea_epochs = 0;          ///< NMEA epochs (GGA [+ RMC, HDT]) published from the navigator
+  std::uint64_t geo_poses = 0;            ///< NMEA epochs with a position (quality > 0)
+  std::uint64_t nav_published = 0;        ///< "nav" JSON lines sent (the IMU-propagated pose)
+  Navigator::Stats nav;                   ///< the navigator's counters
   std::uint64_t nmea_sentences = 0;
   std::uint64_t nmea_dropped_bytes = 0;   ///< NMEA the pty/device consumer did not take (whole sentences)
   std::uint64_t udp_sent = 0, udp_failed = 0;  ///< UDP datagrams sent / failed
@@ -80,6 +100,9 @@ struct RunReport {
   drivers::imu::Mpu9250Stats imu_driver;  ///< the MPU-9250 driver's counters
   std::uint64_t gnss_epochs = 0, gnss_checksum_failures = 0;  ///< the GNSS receiver's epochs / bad checksums
   std::uint64_t hil_gnss_epochs_written = 0;  ///< HIL: NMEA epochs the pty player wrote
+  std::uint64_t hil_gnss_hangups = 0;          ///< HIL: pty hang-ups injected
+  std::uint64_t hil_camera_frames_dropped = 0; ///< HIL: frames the camera-drop fault swallowed
+  drivers::io::SerialStats gnss_serial;        ///< the GNSS serial port's counters (opens = 1 + reconnections)
   /// The SLAM thread stopped because `RunOptions::stop` was set.
   bool stopped_by_signal = false;
   bool clean_shutdown = false;            ///< every thread joined, outputs flushed and closed

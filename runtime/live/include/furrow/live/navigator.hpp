@@ -4,10 +4,14 @@
 /// (GNSS-inertial error-state Kalman filter, furrow/imu/ins_filter.hpp) that
 /// - is reset to every SLAM frame tracked against the map (`kVisual`), and carries that pose
 ///   forward with the IMU samples that arrived since the frame's exposure, so the pose is
-///   available at the IMU rate and without the frame's processing latency;
+///   available at the IMU rate and without the frame's processing latency; meanwhile it learns
+///   how the fixes sit against the SLAM's map (their mean offset in the world frame, from the
+///   receiver's slow bias and the geo-reference's error: a low-pass of fix − pose over
+///   `gnss_offset_tau_s`);
 /// - when the camera fails or is blind (no tracked frame for `visual_timeout_s`), keeps
 ///   navigating on the IMU corrected by the GNSS fixes (`kGnssInertial`), in the world frame of
-///   the last visual map, through that map's geo-reference; a SLAM map reset does not move the
+///   the last visual map, through that map's geo-reference, less the learnt offset (so the output
+///   does not jump to where the receiver says it is); a SLAM map reset does not move the
 ///   output: the new map is adopted once it is geo-referenced itself (or at once when there is
 ///   no GNSS to carry on with);
 /// - without GNSS as well, dead-reckons on the IMU alone (`kInertial`) for at most
@@ -52,8 +56,10 @@ struct NavigatorOptions {
   /// Standard deviations given to a SLAM frame's state when the filter is reset to it (the
   /// SLAM's marginals are not computed per frame): roll/pitch, yaw [rad], position [m],
   /// velocity [m/s], gyro bias [rad/s], accel bias [m/s²].
-  double sigma_tilt_rad = 0.005, sigma_yaw_rad = 0.01, sigma_pos_m = 0.05, sigma_vel_m_s = 0.05,
-         sigma_bg_rad_s = 5e-4, sigma_ba_m_s2 = 0.05;
+  double sigma_tilt_rad = 0.002, sigma_yaw_rad = 0.005, sigma_pos_m = 0.02, sigma_vel_m_s = 0.02,
+         sigma_bg_rad_s = 2e-4, sigma_ba_m_s2 = 0.02;
+  /// Time constant of the learnt offset between the fixes and the map [s].
+  double gnss_offset_tau_s = 10.0;
   double gate_chi2 = 16.27;       ///< fix gate on the normalised innovation (χ², 3 dof)
 };
 
@@ -88,12 +94,15 @@ class Navigator {
   std::optional<NavOutput> current() const;
   /// The mode at the latest IMU sample.
   NavMode mode() const;
+  /// The learnt offset of the fixes against the map, in the world frame [m] (zero before any).
+  const Vec3<double>& gnssOffset() const { return offset_W_; }
 
   struct Stats {
     std::uint64_t imu = 0, imu_dropped = 0;           ///< samples integrated / dropped
     std::uint64_t frames_reset = 0, frames_ignored = 0;  ///< frames the filter was reset to / not
     std::uint64_t fixes_applied = 0, fixes_gated = 0, fixes_invalid = 0;
-    std::uint64_t fixes_ignored = 0;  ///< while visual, without a geo-reference, or stale
+    std::uint64_t fixes_learned = 0;  ///< while visual: taken into the fix-to-map offset
+    std::uint64_t fixes_ignored = 0;  ///< without a geo-reference or pose, stale, or beyond the offset's gate
     std::uint64_t maps_adopted = 0;   ///< SLAM map changes followed
   };
   const Stats& stats() const { return stats_; }
@@ -116,6 +125,9 @@ class Navigator {
   bool rewriteFrom(TimeNs t_ns, At&& at);
   void storeLatest();
   Filter::Cov frameCovariance(const NavStated& x) const;
+  /// The state at t from the kept samples around it (position and velocity interpolated,
+  /// rotation by slerp); nullopt outside them or before the filter started.
+  std::optional<NavStated> stateAt(TimeNs t_ns) const;
   NavMode modeAt(TimeNs t_ns) const;
 
   NavigatorOptions o_;
@@ -129,6 +141,9 @@ class Navigator {
   std::optional<gnss::LocalEnu> enu_;
   TimeNs last_visual_ns_ = 0, last_fix_ns_ = 0, last_correction_ns_ = 0;
   bool have_visual_ = false, have_fix_ = false;
+  Vec3<double> offset_W_ = Vec3<double>::Zero();
+  TimeNs offset_t_ns_ = 0;
+  bool have_offset_ = false;
   Stats stats_;
 };
 

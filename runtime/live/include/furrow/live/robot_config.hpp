@@ -32,11 +32,19 @@
 /// | `publish.udp_address` | 127.0.0.1 | JSON lines destination (numeric IPv4) |
 /// | `publish.udp_port` | 0 | destination port (0: no UDP) |
 /// | `publish.health_period_s` | 1 | health line period [s] |
+/// | `publish.point` | antenna | the point whose position NMEA and the "nav" JSON lines give: `antenna` (the rig's GNSS.lever_arm_m, where a receiver would say it is), `body` (the IMU), or "x,y,z" in the body frame [m] |
+/// | `publish.nmea_rate_hz` | 10 | NMEA epochs (GGA, RMC, HDT) per second, from the navigator [Hz] (1..50) |
+/// | `publish.nav_rate_hz` | 50 | "nav" JSON lines (the IMU-propagated pose) per second over UDP [Hz] (0 none, ..1000) |
+/// | `nav.visual_timeout_s` | 0.5 | no tracked frame for this long: the navigator leaves visual mode [s] |
+/// | `nav.gnss_timeout_s` | 2 | GNSS-inertial needs a fix applied within this [s] |
+/// | `nav.max_inertial_s` | 5 | IMU-only dead reckoning publishes a pose for at most this [s] |
 /// | `hil.gnss_latency_ms` | 50 | HIL: delay the pty player adds between an epoch's time and its bytes [ms] |
 /// | `hil.start_delay_s` | 0.5 | HIL: monotonic time between start and the sequence's first sample [s] |
 #include <filesystem>
 #include <optional>
 #include <string>
+
+#include "furrow/common/types.hpp"
 
 namespace furrow::live {
 
@@ -78,7 +86,16 @@ struct RobotConfig {
     std::string udp_address = "127.0.0.1";   ///< JSON lines destination (numeric IPv4)
     int udp_port = 0;                        ///< destination port (0: no UDP)
     double health_period_s = 1.0;            ///< health line period [s]
+    std::string point = "antenna";           ///< "antenna", "body" or "x,y,z" [m] (body frame)
+    std::optional<Vec3<double>> point_B_m;   ///< the "x,y,z" of `point` [m], parsed
+    double nmea_rate_hz = 10.0;              ///< NMEA epochs per second [Hz]
+    double nav_rate_hz = 50.0;               ///< "nav" JSON lines per second [Hz] (0: none)
   } publish;  ///< outputs
+  struct Nav {
+    double visual_timeout_s = 0.5;  ///< [s] (live::NavigatorOptions)
+    double gnss_timeout_s = 2.0;    ///< [s]
+    double max_inertial_s = 5.0;    ///< [s]
+  } nav;  ///< the published pose between and without SLAM frames (navigator.hpp)
   struct Hil {
     double gnss_latency_ms = 50.0;  ///< delay the pty player adds to an epoch [ms]
     double start_delay_s = 0.5;     ///< monotonic time from start to the first sample [s]
