@@ -29,5 +29,11 @@ publish.geoid_sep_m: 15.0
 publish.udp_address: 127.0.0.1
 publish.udp_port: 5600
 publish.health_period_s: 1.0
+publish.point: antenna          # NMEA and "nav" lines give the GNSS antenna's position (rig GNSS.lever_arm_m)
+publish.nmea_rate_hz: 10        # NMEA epochs per second, from the navigator (also without camera)
+publish.nav_rate_hz: 50         # IMU-propagated "nav" JSON lines per second over UDP
+nav.visual_timeout_s: 0.5       # no tracked frame for this long: GNSS-inertial (or inertial)
+nav.gnss_timeout_s: 2.0
+nav.max_inertial_s: 5.0         # IMU-only dead reckoning publishes for at most this long
 hil.gnss_latency_ms: 50
 hil.start_delay_s: 0.5

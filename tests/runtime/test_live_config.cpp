@@ -86,6 +86,34 @@ TEST_CASE("robot config defaults and validation", "[live][config]") {
   CHECK(e.find("is not chip:offset") != std::string::npos);
 }
 
+TEST_CASE("robot config: the published point, the output rates and the navigator", "[live][config]") {
+  {
+    const furrow::live::RobotConfig c = loadRobotConfig(writeConfig("mode: vi\n"));
+    CHECK(c.publish.point == "antenna");
+    CHECK_FALSE(c.publish.point_B_m);
+    CHECK(c.publish.nmea_rate_hz == 10.0);
+    CHECK(c.publish.nav_rate_hz == 50.0);
+    CHECK(c.nav.max_inertial_s == 5.0);
+  }
+  {
+    const furrow::live::RobotConfig c = loadRobotConfig(
+        writeConfig("publish.point: 0.5,-0.25,1.5\npublish.nav_rate_hz: 0\nnav.visual_timeout_s: 1.0\n"));
+    REQUIRE(c.publish.point_B_m);
+    CHECK(*c.publish.point_B_m == furrow::Vec3<double>(0.5, -0.25, 1.5));
+    CHECK(c.publish.nav_rate_hz == 0.0);
+    CHECK(c.nav.visual_timeout_s == 1.0);
+  }
+  CHECK(loadRobotConfig(writeConfig("publish.point: body\n")).publish.point == "body");
+  for (const char* bad : {"publish.point: 1,2\n", "publish.point: 1,2,3,4\n", "publish.point: x,0,0\n",
+                          "publish.point: 1,,3\n", "publish.point: 0,0,nan\n", "publish.point: 0,0,1000\n",
+                          "publish.point: antena\n"})
+    CHECK(errorOf(bad).find("key 'publish.point': '") != std::string::npos);
+  CHECK(errorOf("publish.nmea_rate_hz: 0\n").find("key 'publish.nmea_rate_hz': value 0 is outside") != std::string::npos);
+  CHECK(errorOf("publish.nav_rate_hz: 5000\n").find("key 'publish.nav_rate_hz'") != std::string::npos);
+  CHECK(errorOf("nav.max_inertial_s: -1\n").find("key 'nav.max_inertial_s'") != std::string::npos);
+  CHECK(errorOf("nav.gnss_timeout: 2\n").find("unknown key") != std::string::npos);
+}
+
 TEST_CASE("robot config: the NMEA output's serial line speed", "[live][config]") {
   const fs::path p = writeConfig("publish.nmea_baud: 9600\n");
   const auto c = loadRobotConfig(p);
