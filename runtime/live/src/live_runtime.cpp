@@ -563,7 +563,6 @@ RunReport runLive(const RunOptions& o) {
                                : rc.publish.point == "body"  ? Vec3<double>::Zero()
                                                              : *rc.publish.point_B_m;
   NavMode nav_mode = NavMode::kNone;
-  std::string nav_reason;
   const TimeNs nmea_period_ns = static_cast<TimeNs>(1e9 / rc.publish.nmea_rate_hz);
   const TimeNs nav_period_ns = rc.publish.nav_rate_hz > 0 ? static_cast<TimeNs>(1e9 / rc.publish.nav_rate_hz) : 0;
   TimeNs next_nmea_ns = std::numeric_limits<TimeNs>::min(), next_nav_ns = std::numeric_limits<TimeNs>::min();
@@ -903,7 +902,8 @@ RunReport runLive(const RunOptions& o) {
   report.nav = nav.stats();
   report.stopped_by_signal = stopped;
   report.wall_s = static_cast<double>(monotonicNowNs() - t_start) * 1e-9;
-  const bool closed = traj.close() && nmea_log.close() && nav_traj.close();
+  const bool traj_ok = traj.close(), nmea_ok = nmea_log.close(), nav_ok = nav_traj.close();  // all closed
+  const bool closed = traj_ok && nmea_ok && nav_ok;
   report.clean_shutdown = closed;
   health_log.write(reportJson(report) + "\n");
   report.clean_shutdown = health_log.close() && closed;
