@@ -55,7 +55,7 @@ TEST_CASE("configs/systemd: the furrow-run unit and the sysusers file are valid"
     const auto [rc, out] = run("systemd-analyze verify " + (tmp / "furrow-run@rosario_like.service").string());
     INFO(out);
     CHECK(rc == 0);
-    CHECK(out.empty());
+    CHECK(out.find("furrow-run@") == std::string::npos);  // no warning about the unit (others: the host's)
     // the check can fail: a misspelt key is reported
     {
       std::ofstream(tmp / "furrow-run@.service") << unit << "\n[Service]\nRestartSecs=2\n";

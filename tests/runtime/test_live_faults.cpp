@@ -16,6 +16,8 @@
 #include <fstream>
 #include <iostream>
 #include <sstream>
+#include <tuple>
+#include <vector>
 
 #include "furrow/eval/metrics.hpp"
 #include "furrow/eval/trajectory.hpp"
@@ -90,18 +92,38 @@ TEST_CASE("furrow-run HIL: I2C errors, a camera outage and a GNSS unplug, each r
   // GNSS: one hang-up, the port reopened behind the same link, epochs read after it
   CHECK(r.hil_gnss_hangups == 1);
   CHECK(r.gnss_serial.disconnects >= 1);
-  CHECK(r.gnss_serial.opens == 2);
+  CHECK(r.gnss_serial.opens >= 2);  // reopened (a retry can find the new pty before the reader saw the hang-up)
   CHECK(r.gnss_epochs + 16 >= r0.gnss_epochs);  // 2.5 s of 5 Hz lost, and a little reconnect time
   CHECK(r.gnss_epochs + 10 <= r0.gnss_epochs);
 
   // ---- the published pose through the outage: visual → (inertial →) GNSS-inertial → visual,
   // announced in the log and in the health line; NMEA epochs with a position throughout
-  const std::string log = readFile(base / "faults" / "run.jsonl");
-  const std::size_t to_gi = log.find("\"event\":\"nav_mode\",\"from\":\"inertial\",\"to\":\"gnss_inertial\"");
-  const std::size_t back = log.find("\"event\":\"nav_mode\",\"from\":\"gnss_inertial\",\"to\":\"visual\"");
-  CHECK(to_gi != std::string::npos);
-  CHECK(back != std::string::npos);
-  CHECK(to_gi < back);
+  // the nav_mode events of the run, with their time on the sequence's base [s after its start]
+  std::vector<std::tuple<std::string, std::string, double>> modes;
+  {
+    std::istringstream in(readFile(base / "faults" / "run.jsonl"));
+    std::string line;
+    auto field = [&](const std::string& key) {
+      const std::size_t a = line.find("\"" + key + "\":");
+      if (a == std::string::npos) return std::string();
+      std::size_t b = a + key.size() + 3;
+      if (line[b] == '"') return line.substr(b + 1, line.find('"', b + 1) - b - 1);
+      return line.substr(b, line.find_first_of(",}", b) - b);
+    };
+    while (std::getline(in, line))
+      if (line.find("\"event\":\"nav_mode\"") != std::string::npos)
+        modes.emplace_back(field("from"), field("to"), std::stod(field("t_s")) - 1600000000.0);
+  }
+  // in the outage (14 s to 16 s, plus the SLAM's latency): to GNSS-inertial after the 0.5 s
+  // visual timeout, and back to visual once frames come again
+  bool to_gi = false, back = false;
+  for (const auto& [from, to, t] : modes) {
+    INFO(from << " -> " << to << " at " << t << " s");
+    if (to == "gnss_inertial" && t > 14.3 && t < 15.2) to_gi = true;
+    if (from == "gnss_inertial" && to == "visual" && t > 15.9 && t < 17.0) back = true;
+  }
+  CHECK(to_gi);
+  CHECK(back);
   CHECK(readFile(base / "faults" / "health.jsonl").find("\"mode\":\"gnss_inertial (") != std::string::npos);
   CHECK(r.nav.fixes_applied >= 5);  // ~1.5 s of 5 Hz after the 0.5 s visual timeout
   CHECK(r.nmea_epochs + 3 >= r0.nmea_epochs);

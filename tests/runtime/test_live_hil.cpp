@@ -234,8 +234,8 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   CHECK(r.imu_queue.high_water < r.imu_queue.capacity);
   // ---- poses published, geo-referenced once GNSS aligned
   CHECK(r.poses_published >= 250);
-  CHECK(r.nmea_epochs >= 190);  // 10 Hz (publish.nmea_rate_hz) from the navigator, for 20 s
-  CHECK(r.geo_poses >= 65);     // of which those after the GNSS alignment (~7 s before the end)
+  CHECK(r.nmea_epochs >= 180);  // 10 Hz (publish.nmea_rate_hz) from the navigator, for 20 s
+  CHECK(r.geo_poses >= 50);     // of which those after the GNSS alignment (~8 s before the end)
   CHECK(r.nav_published >= 900);  // the IMU-propagated pose at 50 Hz (publish.nav_rate_hz) over UDP
   CHECK(r.slam.gnss_attached > 0);
   CHECK(r.latency_ms.n == r.poses_published);

@@ -36,6 +36,7 @@ struct Scenario {
   slam::System::GeoReference geo;
   gnss::LocalEnu enu;
   int k = 0;
+  std::vector<NavStated> history;  // the truth at every sample
 
   Scenario() {
     truth.v_W = Vec3<double>(1.2, 0, 0);
@@ -57,17 +58,19 @@ struct Scenario {
     truth = imu::InsFilter<double>::step(kin, w_prev, a_prev, w, a, kDt, imu::defaultGravity<double>());
     truth.b_g = bg, truth.b_a = ba;
     truth.t_ns = k * kDtNs;
+    history.push_back(truth);
     w_prev = w, a_prev = a;
     const double sg = noise.gyroStd(kDt), sa = noise.accelStd(kDt);
     return {truth.t_ns, w + bg + sg * Vec3<double>(nd(gen), nd(gen), nd(gen)),
             a + ba + sa * Vec3<double>(nd(gen), nd(gen), nd(gen))};
   }
-  gnss::Fix fix() {
+  gnss::Fix fix() { return fixOf(truth); }
+  gnss::Fix fixOf(const NavStated& x) {
     const Vec3<double> p_E =
-        geo.T_E_W * (truth.T_W_B * t_B_A) + fix_bias_E + Vec3<double>(0.3 * nd(gen), 0.3 * nd(gen), 0.6 * nd(gen));
+        geo.T_E_W * (x.T_W_B * t_B_A) + fix_bias_E + Vec3<double>(0.3 * nd(gen), 0.3 * nd(gen), 0.6 * nd(gen));
     const gnss::Geodetic g = enu.toGeodetic(p_E);
     gnss::Fix f;
-    f.t_ns = truth.t_ns;
+    f.t_ns = x.t_ns;
     f.lat_deg = g.lat_deg, f.lon_deg = g.lon_deg, f.h_ellipsoid_m = g.h_m;
     f.cov_enu_m2 = Vec3<double>(0.09, 0.09, 0.36).asDiagonal();
     f.quality = gnss::FixQuality::kDgps;
@@ -189,6 +192,41 @@ TEST_CASE("Navigator: visual, the camera failing with and without GNSS, and reco
     CHECK(nav.stats().fixes_applied >= 45);
   }
 
+  SECTION("a late frame and a fix in the same IMU interval: neither is lost") {
+    run(sc, nav, 3.0, false, true, [](const auto&) {});
+    REQUIRE(nav.current()->mode == NavMode::kGnssInertial);
+    const double before = (nav.current()->state.T_W_B.translation() - sc.truth.T_W_B.translation()).norm();
+    // a frame 0.7 s old (the SLAM lagging: still not visual), exactly on a sample, then a fix
+    // 1 ms after it, inside the same 5 ms interval
+    const NavStated& x = sc.history[sc.history.size() - 1 - 140];
+    slam::FramePose f = sc.frame();
+    f.t_ns = x.t_ns;
+    f.state = x;
+    nav.addFrame(f, sc.geo);
+    const double after_frame = (nav.current()->state.T_W_B.translation() - sc.truth.T_W_B.translation()).norm();
+    CHECK(nav.current()->mode == NavMode::kGnssInertial);
+    const auto applied = nav.stats().fixes_applied;
+    gnss::Fix g = sc.fixOf(x);
+    g.t_ns = x.t_ns + 1'000'000;
+    nav.addGnss(g);
+    CHECK(nav.stats().fixes_applied == applied + 1);
+    const double after_fix = (nav.current()->state.T_W_B.translation() - sc.truth.T_W_B.translation()).norm();
+    INFO("GNSS-inertial error " << before << " m, after the late frame " << after_frame << " m, after the fix "
+                                << after_fix << " m");
+    CHECK(after_frame < 0.02);
+    CHECK(after_fix < 0.05);  // the frame's reset is kept: the fix corrects it, not the state before it
+  }
+
+  SECTION("a gap in the IMU samples stops the pose until the next frame") {
+    for (int i = 0; i < 40; ++i) sc.step();  // 0.2 s of samples that never arrive
+    nav.addImu(sc.step());
+    CHECK(nav.stats().imu_gaps == 1);
+    CHECK_FALSE(nav.current());
+    run(sc, nav, 0.5, true, true, [](const auto&) {});
+    REQUIRE(nav.current());
+    CHECK(nav.current()->mode == NavMode::kVisual);
+  }
+
   SECTION("the camera fails without GNSS: inertial for 5 s, then no pose") {
     std::map<NavMode, int> modes;
     run(sc, nav, 8.0, false, false, [&](const auto& out) { ++modes[out ? out->mode : NavMode::kNone]; });
@@ -197,7 +235,12 @@ TEST_CASE("Navigator: visual, the camera failing with and without GNSS, and reco
     CHECK(modes[NavMode::kInertial] == Approx(900).margin(20));  // 5 s less the visual timeout
     CHECK(modes[NavMode::kNone] > 500);
     CHECK_FALSE(nav.current());
-    // a fix alone does not bring the pose back from kNone... but a frame does
+    // a fix does not bring the pose back from kNone (it drifted too long to be corrected)...
+    const auto ignored = nav.stats().fixes_ignored;
+    nav.addGnss(sc.fix());
+    CHECK(nav.stats().fixes_ignored == ignored + 1);
+    CHECK_FALSE(nav.current());
+    // ... a frame does
     run(sc, nav, 1.0, true, false, [](const auto&) {});
     REQUIRE(nav.current());
     CHECK(nav.current()->mode == NavMode::kVisual);

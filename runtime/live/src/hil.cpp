@@ -122,6 +122,8 @@ void NmeaPtyPlayer::openPty() {
   std::filesystem::create_symlink(pty.slave_path, tmp, ec);
   if (!ec) std::filesystem::rename(tmp, slave_path_, ec);  // atomic: the link always exists
   if (ec) {
+    std::error_code ec2;
+    std::filesystem::remove(tmp, ec2);
     ::close(pty.master_fd);
     throw Error("HIL: cannot link " + slave_path_ + " to " + pty.slave_path + ": " + ec.message());
   }
@@ -158,7 +160,16 @@ void NmeaPtyPlayer::run(TimeNs from, TimeNs to) {
     if (e.t_seq_ns > to) break;
     if (hangup_at_seq_ns_ && e.t_seq_ns >= *hangup_at_seq_ns_ && e.t_seq_ns < *hangup_at_seq_ns_ + hangup_ns_) {
       if (master_ >= 0) {
-        // the receiver unplugged: the master closed (the reader gets a hang-up), its epochs lost
+        // the receiver unplugged, at the hang-up's time: the master closed (the reader gets a
+        // hang-up), the device link pointed nowhere (as /dev/gnss0 goes away with the USB device;
+        // the pty's number may be taken by another process meanwhile), its epochs lost
+        if (!sleepUntilMono(clock_.toMono(*hangup_at_seq_ns_), &stop_)) break;
+        std::error_code ec;
+        const std::string tmp = slave_path_ + ".new";
+        std::filesystem::remove(tmp, ec);
+        std::filesystem::create_symlink(slave_path_ + ".unplugged", tmp, ec);
+        if (!ec) std::filesystem::rename(tmp, slave_path_, ec);
+        if (ec) std::filesystem::remove(tmp, ec);
         ::close(master_);
         master_ = -1;
         ++hangups_;

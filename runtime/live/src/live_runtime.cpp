@@ -569,7 +569,8 @@ RunReport runLive(const RunOptions& o) {
 
   // The pose of the published point on the Earth, from a body state in the world frame of a map
   // with that geo-reference (nullopt: no position).
-  auto geoPose = [&](TimeNs t_ns, const NavStated& x, const std::optional<slam::System::GeoReference>& geo) {
+  auto geoPose = [&](TimeNs t_ns, const NavStated& x, const Vec3<double>& omega_B,
+                     const std::optional<slam::System::GeoReference>& geo) {
     GeoPose gp;
     gp.t_ns = t_ns;
     if (!geo || !geo->T_E_W.matrix().allFinite()) return gp;
@@ -584,8 +585,8 @@ RunReport runLive(const RunOptions& o) {
     const Vec3<double> fwd = T_E_B.so3() * Vec3<double>(1, 0, 0);  // body x forward
     double hd = std::atan2(fwd.x(), fwd.y()) * 180.0 / M_PI;
     gp.heading_deg = hd < 0 ? hd + 360.0 : hd;
-    // the point's velocity: v + R (ω × t_B_P) is left out (ω is not in the state; < 1 cm/s here)
-    const Vec3<double> v_E = geo->T_E_W.so3() * x.v_W;
+    // the point's velocity v + R (ω × t_B_P): a mast 2 m high rolling at 0.2 rad/s moves 0.4 m/s
+    const Vec3<double> v_E = geo->T_E_W.so3() * (x.v_W + x.T_W_B.so3() * omega_B.cross(point_B));
     gp.speed_m_s = std::hypot(v_E.x(), v_E.y());
     if (gp.speed_m_s > 0.1) {
       double c = std::atan2(v_E.x(), v_E.y()) * 180.0 / M_PI;
@@ -624,8 +625,8 @@ RunReport runLive(const RunOptions& o) {
                                   ",\"h_ellipsoid_m\":" + num(gp.h_ellipsoid_m, 4) + ",\"heading_deg\":" +
                                   num(gp.heading_deg.value_or(NAN), 3)
                             : std::string(",\"lat_deg\":null,\"lon_deg\":null,\"h_ellipsoid_m\":null,\"heading_deg\":null")) +
-           ",\"speed_m_s\":" + num(gp.speed_m_s, 3) + ",\"quality\":" + std::to_string(static_cast<int>(gp.quality)) +
-           ",\"hdop\":" + num(gp.hdop, 1);
+           ",\"point\":\"" + rc.publish.point + "\",\"speed_m_s\":" + num(gp.speed_m_s, 3) + ",\"quality\":" +
+           std::to_string(static_cast<int>(gp.quality)) + ",\"hdop\":" + num(gp.hdop, 1);
   };
 
   // Every SLAM frame: trajectory.tum, the frame-rate "pose" JSON line, the latency from exposure,
@@ -642,7 +643,9 @@ RunReport runLive(const RunOptions& o) {
     recent_latency.add(lat_ms);
     all_latency.push_back(lat_ms);
     if (udp) {
-      GeoPose gp = geoPose(f.t_ns, f.state, geo && geo->map_id == f.map_id ? geo : std::nullopt);
+      const auto nav_now = nav.current();  // the body rate of the newest IMU sample
+      GeoPose gp = geoPose(f.t_ns, f.state, nav_now ? nav_now->omega_B : Vec3<double>::Zero(),
+                           geo && geo->map_id == f.map_id ? geo : std::nullopt);
       quality(gp, f.t_ns, f.tracking == slam::TrackingState::kOk || f.tracking == slam::TrackingState::kImuOnly,
               f.tracking == slam::TrackingState::kOk);
       udp->send(poseJson("pose", f.t_ns, utc.utcFromMono(f.t_ns), f.state, f.map_id, gp) + ",\"tracking\":\"" +
@@ -657,23 +660,32 @@ RunReport runLive(const RunOptions& o) {
     const std::optional<NavOutput> out = nav.current();
     const NavMode m = out ? out->mode : NavMode::kNone;
     if (m != nav_mode) {
+      const TimeNs t = out ? out->t_ns : nav.imuTimeNs();
       log.write(slam::JsonLine("nav_mode")
                     .add("from", toString(nav_mode))
                     .add("to", toString(m))
-                    .add("t_ns", out ? out->t_ns : static_cast<std::int64_t>(monotonicNowNs()))
+                    .add("t_ns", t)
+                    .add("t_s", static_cast<double>(hil_clock ? hil_clock->toSeq(t) : t) * 1e-9)  // as trajectory.tum
                     .add("tracking", last_tracking));
       nav_mode = m;
     }
-    if (!out) return;  // no pose: nothing published (the health line says why)
-    const bool nmea_due = out->t_ns >= next_nmea_ns, nav_due = udp && nav_period_ns > 0 && out->t_ns >= next_nav_ns;
+    // NMEA epochs on the grid of the period (a late call does not shift the following ones);
+    // without a pose (none yet, or lost) GGA says so (quality 0, no position) as a receiver
+    // without a fix does. (No IMU: no epoch at all; the health line says why.)
+    const TimeNs t_now = out ? out->t_ns : nav.imuTimeNs();
+    const bool nmea_due = t_now > 0 && t_now >= next_nmea_ns;
+    const bool nav_due = out && udp && nav_period_ns > 0 && out->t_ns >= next_nav_ns;
     if (!nmea_due && !nav_due) return;
-    GeoPose gp = geoPose(out->t_ns, out->state, out->geo);
-    quality(gp, out->t_ns, true, m == NavMode::kVisual || m == NavMode::kGnssInertial);
-    const std::int64_t t_utc = utc.utcFromMono(out->t_ns);
+    GeoPose gp;
+    gp.t_ns = t_now;
+    if (out) {
+      gp = geoPose(out->t_ns, out->state, out->omega_B, out->geo);
+      quality(gp, out->t_ns, true, m == NavMode::kVisual || m == NavMode::kGnssInertial);
+    }
+    const std::int64_t t_utc = utc.utcFromMono(t_now);
     if (nmea_due) {
-      // on the grid of the period (a late call does not shift the following epochs)
-      next_nmea_ns = next_nmea_ns == std::numeric_limits<TimeNs>::min() || out->t_ns - next_nmea_ns > nmea_period_ns
-                         ? out->t_ns + nmea_period_ns
+      next_nmea_ns = next_nmea_ns == std::numeric_limits<TimeNs>::min() || t_now - next_nmea_ns > nmea_period_ns
+                         ? t_now + nmea_period_ns
                          : next_nmea_ns + nmea_period_ns;
       // HIL: the sequence's UTC is not the system's; no sentence until GNSS gave the time
       if (!o.hil_dir || utc.fromGnss()) {
@@ -684,7 +696,7 @@ RunReport runLive(const RunOptions& o) {
         ++report.nmea_epochs;
         if (gp.quality != NmeaQuality::kInvalid) ++report.geo_poses;
       }
-      nav_traj.write(tumLine(hil_clock ? hil_clock->toSeq(out->t_ns) : out->t_ns, out->state.T_W_B));
+      if (out) nav_traj.write(tumLine(hil_clock ? hil_clock->toSeq(out->t_ns) : out->t_ns, out->state.T_W_B));
     }
     if (nav_due) {
       next_nav_ns = next_nav_ns == std::numeric_limits<TimeNs>::min() || out->t_ns - next_nav_ns > nav_period_ns

@@ -302,7 +302,19 @@ void Recorder::flushAll() {
 
 void Recorder::run() {
   // Samples first (cheap lines, and the feed order), then one pair (the slow PNGs), again and
-  // again; the CSV files are flushed after every round, so that a crash loses little.
+  // again; the CSV files are flushed after every round, so that a crash loses little. An
+  // exception (out of memory) ends the recording, counted and logged, not the process; the
+  // queues are then drained unwritten, so that the SLAM thread never waits on them.
+  try {
+    runLoop();
+  } catch (const std::exception& e) {
+    error(std::string("recorder stopped: ") + e.what());
+    while (samples_q_.tryPop() || frames_q_.tryPop()) {
+    }
+  }
+}
+
+void Recorder::runLoop() {
   for (;;) {
     bool any = false;
     while (auto s = samples_q_.tryPop()) {

@@ -15,7 +15,9 @@
 ///   output: the new map is adopted once it is geo-referenced itself (or at once when there is
 ///   no GNSS to carry on with);
 /// - without GNSS as well, dead-reckons on the IMU alone (`kInertial`) for at most
-///   `max_inertial_s`, then gives no pose (`kNone`) until a frame or fix corrects it again.
+///   `max_inertial_s`, then gives no pose (`kNone`) until a frame restarts it (a fix does not:
+///   a pose that drifted that long is not worth correcting); a gap in the IMU samples (more than
+///   5 periods) also stops it until the next frame.
 ///
 /// Fixes and frames refer to the past (the receiver's latency, the frame's exposure): the
 /// navigator keeps the last `history_s` of IMU samples with the filter's state after each, puts
@@ -72,6 +74,7 @@ struct NavOutput {
   /// That map's geo-reference, when it has one (T_E_W, the ENU origin).
   std::optional<slam::System::GeoReference> geo;
   double since_correction_s = 0;  ///< time since the last frame or applied fix [s]
+  Vec3<double> omega_B = Vec3<double>::Zero();  ///< body rate, the last gyro sample less the bias [rad/s]
 };
 
 class Navigator {
@@ -94,11 +97,14 @@ class Navigator {
   std::optional<NavOutput> current() const;
   /// The mode at the latest IMU sample.
   NavMode mode() const;
+  /// The newest IMU sample's time [ns] (0 before any).
+  TimeNs imuTimeNs() const { return size_ ? slot(size_ - 1).sample.t_ns : 0; }
   /// The learnt offset of the fixes against the map, in the world frame [m] (zero before any).
   const Vec3<double>& gnssOffset() const { return offset_W_; }
 
   struct Stats {
     std::uint64_t imu = 0, imu_dropped = 0;           ///< samples integrated / dropped
+    std::uint64_t imu_gaps = 0;  ///< gaps of more than 5 sample periods (≥ 50 ms): the filter restarted at the next frame
     std::uint64_t frames_reset = 0, frames_ignored = 0;  ///< frames the filter was reset to / not
     std::uint64_t fixes_applied = 0, fixes_gated = 0, fixes_invalid = 0;
     std::uint64_t fixes_learned = 0;  ///< while visual: taken into the fix-to-map offset
@@ -117,12 +123,32 @@ class Navigator {
   using Filter = imu::InsFilter<double>;
   Slot& slot(std::size_t i) { return ring_[(head_ + i) % ring_.size()]; }
   const Slot& slot(std::size_t i) const { return ring_[(head_ + i) % ring_.size()]; }
-  /// Puts the filter at time t (between two kept samples) and calls `at(filter)` there, then
-  /// integrates the kept samples after t again. `at` gets the filter propagated to t (or
-  /// uninitialised when nothing before t is known) and may reset or update it. Returns false
-  /// when t is older than the history.
-  template <typename At>
-  bool rewriteFrom(TimeNs t_ns, At&& at);
+  /// A frame (reset to x, P) or a fix (z, cov in W) at its own time t_ns.
+  struct Event {
+    TimeNs t_ns = 0;
+    bool is_frame = false;
+    NavStated x;
+    Filter::Cov P = Filter::Cov::Zero();
+    Vec3<double> z = Vec3<double>::Zero();
+    Mat3<double> cov = Mat3<double>::Identity();
+    // after it was applied: the filter there, and the measurement at t (interpolated)
+    NavStated x_after;
+    Filter::Cov P_after = Filter::Cov::Zero();
+    imu::ImuSampled meas;
+    bool valid = false;
+  };
+  /// Puts an event at its time between two kept samples: the filter from the sample before it
+  /// (or from an event already placed earlier in the same interval, which is not in any slot),
+  /// propagated to t, the event applied (and that other event again, when it is later), then the
+  /// kept samples after t integrated again. nullopt: not placed (older than the history, nothing
+  /// known before a fix, a fix superseded by a later frame of the same interval); otherwise the
+  /// fix's update result (a frame: kApplied when the filter was reset to it).
+  std::optional<Filter::UpdateResult> place(Event e);
+  bool applyEvent(const Event& e);
+  /// The measurement at t, interpolated between kept sample k and the next one (held after the
+  /// newest).
+  imu::ImuSampled measurementAt(std::size_t k, TimeNs t_ns) const;
+  void learnOffset(const gnss::Fix& fix, const Vec3<double>& z_W, const Mat3<double>& cov_W);
   void storeLatest();
   Filter::Cov frameCovariance(const NavStated& x) const;
   /// The state at t from the kept samples around it (position and velocity interpolated,
@@ -131,6 +157,7 @@ class Navigator {
   NavMode modeAt(TimeNs t_ns) const;
 
   NavigatorOptions o_;
+  TimeNs max_step_ns_ = 0;  // the longest IMU interval integrated as one step [ns]
   Filter filter_;
   std::vector<Slot> ring_;
   std::size_t head_ = 0, size_ = 0;
@@ -142,8 +169,12 @@ class Navigator {
   TimeNs last_visual_ns_ = 0, last_fix_ns_ = 0, last_correction_ns_ = 0;
   bool have_visual_ = false, have_fix_ = false;
   Vec3<double> offset_W_ = Vec3<double>::Zero();
-  TimeNs offset_t_ns_ = 0;
+  TimeNs offset_t_ns_ = 0, refused_since_ns_ = -1;
+  gnss::FixQuality offset_quality_ = gnss::FixQuality::kNone;
   bool have_offset_ = false;
+  TimeNs last_fix_seen_ns_ = 0;  // any fix received (learnt or applied)
+  bool have_fix_seen_ = false;
+  Event gap_;  // the last event placed (between two samples: in no slot)
   Stats stats_;
 };
 

@@ -136,6 +136,8 @@ class Recorder {
   };
 
   void run();
+
+  void runLoop();
   void writeSample(const Sample& s);
   void writeFrame(const slam::StereoImages& st);
   void writeLine(File& file, const std::string& line);
