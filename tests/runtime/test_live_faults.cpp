@@ -112,13 +112,13 @@ TEST_CASE("furrow-run HIL: I2C errors, a camera outage and a GNSS unplug, each r
     };
     while (std::getline(in, line))
       if (line.find("\"event\":\"nav_mode\"") != std::string::npos)
-        modes.emplace_back(field("from"), field("to"), std::stod(field("t_s")) - 1600000000.0);
+        modes.emplace_back(field("from"), field("to"), slamtest::secondsIn(std::stoll(field("t_rec_ns"))));
   }
   // in the outage (14 s to 16 s, plus the SLAM's latency): to GNSS-inertial after the 0.5 s
   // visual timeout, and back to visual once frames come again
   bool to_gi = false, back = false;
   for (const auto& [from, to, t] : modes) {
-    INFO(from << " -> " << to << " at " << t << " s");
+    std::cout << "nav_mode " << from << " -> " << to << " at " << t << " s\n";
     if (to == "gnss_inertial" && t > 14.3 && t < 15.2) to_gi = true;
     if (from == "gnss_inertial" && to == "visual" && t > 15.9 && t < 17.0) back = true;
   }

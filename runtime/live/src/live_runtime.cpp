@@ -665,7 +665,7 @@ RunReport runLive(const RunOptions& o) {
                     .add("from", toString(nav_mode))
                     .add("to", toString(m))
                     .add("t_ns", t)
-                    .add("t_s", static_cast<double>(hil_clock ? hil_clock->toSeq(t) : t) * 1e-9)  // as trajectory.tum
+                    .add("t_rec_ns", static_cast<std::int64_t>(hil_clock ? hil_clock->toSeq(t) : t))  // as trajectory.tum
                     .add("tracking", last_tracking));
       nav_mode = m;
     }
