@@ -19,7 +19,11 @@ struct Tuning {
   double ratio = 0.85;            // best / second best (different levels)
   double radius_first_px = 12.0;  // after the IMU prediction
   double radius_second_px = 4.0;  // after the first pose optimisation
-  double radius_lost_px = 25.0;   // relocalising with the IMU-predicted pose
+  double radius_lost_px = 25.0;   // relocalising with the IMU-predicted pose, or after a gap
+  double frame_gap_s = 0.3;       // a frame this long after the last one (the camera dropped some):
+                                  // the IMU predicted over the gap, so the wide radius
+  int gap_refine_inliers = 6;     // after a gap: inliers enough to search again, narrow
+  double imu_bridge_max_s = 3.0;  // a camera gap up to this long is bridged by the IMU (a keyframe at the prediction)
   int local_map_keyframes = 12;   // keyframes whose points form the local map
   // Tracking health.
   int min_inliers = 15;           // fewer: visual tracking lost

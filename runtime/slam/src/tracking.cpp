@@ -428,9 +428,12 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     f.state.t_ns = f.t_ns;
     const NavStated predicted = f.state;
     const bool was_ok = state_ == TrackingState::kOk;
-    // A new map's first frame predicts with an unknown velocity: the wide radius.
+    // A new map's first frame predicts with an unknown velocity, and a frame after a gap with
+    // the IMU alone over it: the wide radius.
     const bool fresh = std::exchange(fresh_map_, false);
-    matched = matchByProjection(f, cands, was_ok && !fresh ? tu.radius_first_px : tu.radius_lost_px, f.mp, dist);
+    const bool after_gap = seconds(f.t_ns - last_.t_ns) > tu.frame_gap_s;
+    matched = matchByProjection(f, cands, was_ok && !fresh && !after_gap ? tu.radius_first_px : tu.radius_lost_px,
+                                f.mp, dist);
     flow = medianFlow(f);
     // Standstill: no image motion (feature positions are integer at level 0, so this alone
     // cannot see a slow start), no rotation, and a specific force constant and equal to gravity.
@@ -449,14 +452,34 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     // the IMU only predicts.
     const imu::ImuPreintegration<double>* pre_opt = imu_stage > 0 ? pre : nullptr;
     inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
-    if (inliers >= tu.min_inliers) {
+    // After a gap the wide radius finds few unambiguous matches in repeated crop texture; a pose
+    // refined from a handful of them (with the IMU factor) is close enough for the narrow
+    // second search, which finds the rest.
+    if (inliers >= (after_gap && pre_opt ? tu.gap_refine_inliers : tu.min_inliers)) {
       matched += matchByProjection(f, cands, tu.radius_second_px, f.mp, dist);
       inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
     }
     const int needed = was_ok ? tu.min_inliers : tu.recover_inliers;
+    const double gap_s = seconds(f.t_ns - last_.t_ns);
     if (inliers >= needed) {
       if (!was_ok) ctx_.log_line(JsonLine("recovered").add("t_ns", static_cast<std::int64_t>(f.t_ns)));
       state_ = TrackingState::kOk;
+    } else if (was_ok && after_gap && pre_opt && gap_s <= tu.imu_bridge_max_s && stereo >= 50) {
+      // A camera gap the IMU bridges: the view moved on past the local map's points (a forward
+      // camera over the ground sees a few metres ahead), but the IMU's prediction over a short
+      // gap is good (5 cm and 5 mrad after 2 s at 0.6 m/s, measured). The frame becomes a
+      // keyframe there (refined by its few matches when it has some), its stereo points seed the
+      // map ahead, and the map goes on instead of being lost and started again.
+      if (inliers < tu.gap_refine_inliers) {
+        f.state = predicted;
+        std::fill(f.mp.begin(), f.mp.end(), -1);
+      }
+      ctx_.log_line(JsonLine("gap_bridged").add("t_ns", static_cast<std::int64_t>(f.t_ns)).add("gap_s", gap_s)
+                        .add("inliers", inliers));
+      state_ = TrackingState::kOk;
+      insertKeyframe(f, false);
+      keyframe = true;
+      inliers = stereo;
     } else {
       // Visual tracking failed: IMU prediction only.
       f.state = predicted;
