@@ -34,7 +34,7 @@
 /// | `publish.health_period_s` | 1 | health line period [s] |
 /// | `publish.point` | antenna | the point whose position NMEA and the "nav" JSON lines give: `antenna` (the rig's GNSS.lever_arm_m, where a receiver would say it is), `body` (the IMU), or "x,y,z" in the body frame [m] |
 /// | `publish.nmea_rate_hz` | 10 | NMEA epochs (GGA, RMC, HDT) per second, from the navigator [Hz] (1..50) |
-/// | `publish.nav_rate_hz` | 50 | "nav" JSON lines (the IMU-propagated pose) per second over UDP [Hz] (0 none, ..1000) |
+/// | `publish.nav_rate_hz` | 50 | "nav" JSON lines (the IMU-propagated pose) per second over UDP [Hz] (0 none, ..1000; at most the IMU rate: a line goes out after an IMU sample, on its time) |
 /// | `nav.visual_timeout_s` | 0.5 | no tracked frame for this long: the navigator leaves visual mode [s] |
 /// | `nav.gnss_timeout_s` | 2 | GNSS-inertial needs a fix applied within this [s] |
 /// | `nav.max_inertial_s` | 5 | IMU-only dead reckoning publishes a pose for at most this [s] |
