@@ -24,18 +24,14 @@
 #include "furrow/live/live_runtime.hpp"
 #include "furrow/live/robot_config.hpp"
 #include "slam_sequence.hpp"
+#include "read_file.hpp"
 
 namespace fs = std::filesystem;
 using namespace furrow;
 
 namespace {
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using furrow::test::readFile;
 
 live::RunOptions hilRun(const fs::path& out) {
   live::RunOptions o;

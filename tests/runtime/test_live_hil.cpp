@@ -34,6 +34,7 @@
 #include "furrow/live/live_runtime.hpp"
 #include "furrow/live/robot_config.hpp"
 #include "slam_sequence.hpp"
+#include "read_file.hpp"
 
 namespace fs = std::filesystem;
 using namespace furrow;
@@ -58,12 +59,7 @@ struct UdpListener {
   ~UdpListener() { ::close(fd); }
 };
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using furrow::test::readFile;
 
 /// The GNSS fixes of the sequence (gnss.csv: t_ns, lat, lon, h, ...).
 std::vector<std::array<double, 3>> sequenceFixes(const fs::path& dir) {

@@ -24,6 +24,7 @@
 #include "furrow/slam/asl_source.hpp"
 #include "furrow/slam/gnss_csv.hpp"
 #include "slam_sequence.hpp"
+#include "read_file.hpp"
 
 namespace fs = std::filesystem;
 using namespace furrow;
@@ -31,12 +32,7 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-std::string readFile(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using furrow::test::readFile;
 
 /// The lines of a text file that are not comments ('#') and not empty.
 std::vector<std::string> dataLines(const fs::path& p) {
