@@ -31,6 +31,16 @@ TEST_CASE("stereo-inertial SLAM tracks a generated field sequence to within 1 % 
   CHECK(dist > 5.0);
   CHECK(e < 0.01 * dist);
   CHECK_FALSE(r.geo.has_value());  // vi ignores GNSS
+  // Bounded memory: only the last 40 keyframes keep their features; once the IMU initialisation
+  // is over (15 s) the others also drop their preintegration; retired points' slots are reused.
+  INFO(r.stats.keyframes << " keyframes, " << r.stats.keyframes_with_features << " with features, "
+       << r.stats.keyframes_with_preintegration << " with a preintegration; " << r.stats.points_created
+       << " points created, " << r.stats.point_slots << " stored, " << r.stats.map_points << " live");
+  REQUIRE(r.stats.keyframes > 41);  // else the bound is not exercised
+  CHECK(r.stats.keyframes_with_features == 40);
+  CHECK(r.stats.keyframes_with_preintegration <= 40);
+  CHECK(r.stats.point_slots < r.stats.points_created);
+  CHECK(r.stats.map_points <= r.stats.point_slots);
 }
 
 TEST_CASE("deterministic mode gives identical trajectories for the same input", "[slam]") {

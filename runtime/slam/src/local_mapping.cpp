@@ -109,6 +109,8 @@ void LocalMapper::process(int map_id, int kf) {
   {
     std::lock_guard<std::mutex> lock(ctx_.mutex);
     Map& m = *ctx_.maps[map_id];
+    // Keyframes come in order, so none of an older map follows: release what it no longer needs.
+    for (int old = 0; old < map_id; ++old) retireMap(*ctx_.maps[old]);
     cullPoints(m, kf);
     if (on_keyframe) on_keyframe(m, kf);
     stage = m.imu_stage;
@@ -172,12 +174,10 @@ void LocalMapper::cullPoints(Map& m, int kf) {
       const bool rarely_found = p.visible >= 8 && p.found < 0.25 * p.visible;
       const bool few_obs = kf - p.first_kf >= 2 && p.obs.size() < 2;
       if (rarely_found || few_obs) {
-        p.bad = true;
         for (const auto& [k2, i] : p.obs)
-          if (k2 < static_cast<int>(m.kfs.size()) && i < static_cast<int>(m.kfs[k2].mp.size())) m.kfs[k2].mp[i] = -1;
-        p.obs.clear();
-        p.obs.shrink_to_fit();
-        --m.live_points;
+          if (k2 < static_cast<int>(m.kfs.size()) && i < static_cast<int>(m.kfs[k2].mp.size()) && m.kfs[k2].mp[i] == id)
+            m.kfs[k2].mp[i] = -1;
+        m.retirePoint(id);
       }
     }
   }
@@ -193,17 +193,33 @@ void LocalMapper::slim(Map& m, int kf) {
     if (p.bad) continue;
     int newest = -1;
     for (const auto& o : p.obs) newest = std::max(newest, o.first);
-    if (newest <= k) {  // no keyframe that keeps its features sees this point
-      p.bad = true;
-      p.obs.clear();
-      p.obs.shrink_to_fit();
-      --m.live_points;
-    }
+    if (newest <= k) m.retirePoint(id);  // no keyframe that keeps its features sees this point
   }
   old.feats = FrameFeatures();
   old.mp.clear();
   old.mp.shrink_to_fit();
   old.slim = true;
+  // Once the IMU initialisation is over only the local windows (at most LocalBA.window <
+  // keep_features_keyframes keyframes) use preintegrations, so the slim keyframes' go.
+  if (m.imu_stage >= 3)
+    for (; m.pre_freed_upto <= k; ++m.pre_freed_upto) m.kfs[static_cast<std::size_t>(m.pre_freed_upto)].pre.reset();
+}
+
+void LocalMapper::retireMap(Map& m) {
+  // A newer map took over: nothing optimises or tracks this one again; its keyframe states
+  // stay (the trajectory), its features, points and preintegrations go.
+  if (m.retired) return;
+  for (KeyFrame& K : m.kfs) {
+    K.feats = FrameFeatures();
+    std::vector<int>().swap(K.mp);
+    K.slim = true;
+    K.pre.reset();
+  }
+  std::vector<MapPoint>().swap(m.points);
+  m.free_points.clear();
+  m.live_points = 0;
+  m.pre_freed_upto = static_cast<int>(m.kfs.size());
+  m.retired = true;
 }
 
 LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only,
@@ -498,10 +514,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
         ob.erase(std::remove(ob.begin(), ob.end(), std::make_pair(kf, o.feature)), ob.end());
         KeyFrame& K = m.kfs[kf];
         if (o.feature < static_cast<int>(K.mp.size()) && K.mp[o.feature] == point_ids[o.point]) K.mp[o.feature] = -1;
-        if (ob.empty() && !mp.bad) {
-          mp.bad = true;
-          --m.live_points;
-        }
+        if (ob.empty()) m.retirePoint(point_ids[o.point]);
       }
       // The map's bias also for the keyframes inserted while the initialisation ran (real-time
       // mode), as ORB-SLAM3's UpdateFrameIMU does for the tracker's.

@@ -80,6 +80,7 @@ class LocalMapper {
   /// stage's bias priors); 0: a local BA (a bias per keyframe, random walks between them).
   BaResult bundleAdjust(int map_id, int first, int last, int iterations, bool inertial_only, int init_stage = 0);
   void slim(Map& m, int kf);
+  void retireMap(Map& m);
 
   Context& ctx_;
   BaFactorSource* factors_ = nullptr;

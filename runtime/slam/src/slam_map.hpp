@@ -5,6 +5,8 @@
 #include <array>
 #include <bit>
 #include <cstdint>
+#include <deque>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <vector>
@@ -88,14 +90,24 @@ struct KeyFrame {
   NavStated state;
   FrameFeatures feats;
   std::vector<int> mp;  // map point per feature, -1 none
-  // Preintegration from the previous keyframe to this one (none for the map's first).
-  std::optional<imu::ImuPreintegration<double>> pre;
+  // Preintegration from the previous keyframe to this one: none for the map's first, and freed
+  // (about 2.5 KB with its samples) once the keyframe is slim and the IMU initialisation over.
+  std::unique_ptr<imu::ImuPreintegration<double>> pre;
   bool stationary = false;  // the robot stood still over the interval from the previous keyframe
   bool slim = false;        // features released (outside every window)
   std::vector<GnssObservation> gnss;
 };
 
+/// A map. Its memory is bounded on a long run: keyframes outside every window release their
+/// features (LocalMapper::slim) and, once the IMU initialisation no longer re-optimises the
+/// whole map, their preintegration; a retired point's slot is reused for a new point. What
+/// stays per keyframe is its state and GNSS observations (about 0.3 KB): the trajectory.
 struct Map {
+  /// Keyframes inserted after a point's retirement before its slot is reused. By then no
+  /// thread holds the old id: the tracker rebuilds its matches every frame and inserts at most
+  /// one keyframe per frame; the mapper holds ids only inside one BA and retires them itself.
+  static constexpr int kPointReuseKeyframes = 20;
+
   int id = 0;
   TimeNs t_created_ns = 0;
   std::vector<KeyFrame> kfs;
@@ -103,6 +115,35 @@ struct Map {
   int imu_stage = 0;      // 0 none, 1 initialised, 2 VIBA1, 3 VIBA2
   std::int64_t version = 0;  // increments when local mapping changes keyframe states
   int live_points = 0;
+  std::int64_t points_created = 0;
+  std::deque<std::pair<int, int>> free_points;  // retired (point id, kfs.size() then), oldest first
+  int pre_freed_upto = 0;  // keyframes [0, pre_freed_upto) have no preintegration any more
+  bool retired = false;    // a newer map took over: features, points, preintegrations freed
+
+  /// Marks point `id` bad and queues its slot for reuse; the caller has already cleared the
+  /// keyframes' links to it (KeyFrame::mp).
+  void retirePoint(int pid) {
+    MapPoint& p = points[static_cast<std::size_t>(pid)];
+    if (p.bad) return;
+    p.bad = true;
+    p.obs.clear();
+    p.obs.shrink_to_fit();
+    --live_points;
+    free_points.emplace_back(pid, static_cast<int>(kfs.size()));
+  }
+  /// Stores a new point (in a retired slot when one is old enough) and returns its id.
+  int addPoint(MapPoint&& p) {
+    ++live_points;
+    ++points_created;
+    if (!free_points.empty() && free_points.front().second + kPointReuseKeyframes <= static_cast<int>(kfs.size())) {
+      const int pid = free_points.front().first;
+      free_points.pop_front();
+      points[static_cast<std::size_t>(pid)] = std::move(p);
+      return pid;
+    }
+    points.push_back(std::move(p));
+    return static_cast<int>(points.size()) - 1;
+  }
 };
 
 }  // namespace furrow::slam::detail

@@ -49,6 +49,7 @@ struct System::Impl {
   TimeNs last_frame_ns = std::numeric_limits<TimeNs>::min();
   TimeNs last_gnss_ns = std::numeric_limits<TimeNs>::min();
   std::vector<FramePose> frames;
+  std::int64_t frames_processed = 0;  // frames.size() unless !options.keep_frames
   // Loose: the online output, each frame through its segment's then-latest T_E_W (frames before
   // the segment's first alignment take that first T_E_W once it exists).
   std::vector<FramePose> loose_online;
@@ -179,7 +180,9 @@ FramePose System::addStereo(const StereoImages& stamped) {
   I.last_frame_ns = images.t_ns;
   if (out.tracking == TrackingState::kWaitingForImu) return out;
   if (out.keyframe && I.ctx.options.deterministic) I.mapper.waitIdle();
+  if (!I.ctx.options.keep_frames && !I.loose) I.frames.clear();  // capacity kept: no allocation
   I.frames.push_back(out);
+  ++I.frames_processed;
   if (I.loose) {
     FramePose p = out;
     if (const auto T_E_B = I.loose->addOdometry(out.t_ns, out.state.T_W_B, out.map_id)) {
@@ -312,7 +315,7 @@ std::vector<FramePose> System::smoothedTrajectory() const {
 
 System::Stats System::stats() const {
   Stats s;
-  s.frames = static_cast<std::int64_t>(impl_->frames.size());
+  s.frames = impl_->frames_processed;
   s.gnss_fixes = impl_->gnss_fixes;
   s.gnss_rejected = impl_->gnss_rejected;
   if (impl_->tight) {
@@ -330,6 +333,12 @@ System::Stats System::stats() const {
   for (const auto& m : impl_->ctx.maps) {
     s.keyframes += static_cast<std::int64_t>(m->kfs.size());
     s.map_points += m->live_points;
+    s.points_created += m->points_created;
+    s.point_slots += static_cast<std::int64_t>(m->points.size());
+    for (const auto& K : m->kfs) {
+      s.keyframes_with_features += !K.slim;
+      s.keyframes_with_preintegration += K.pre != nullptr;
+    }
     s.imu_initialised = m->imu_stage > 0;
   }
   s.resets = impl_->ctx.maps.empty() ? 0 : static_cast<std::int64_t>(impl_->ctx.maps.size()) - 1;

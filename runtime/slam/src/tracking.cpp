@@ -286,8 +286,12 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
     kf.state = f.state;
     kf.state.t_ns = f.t_ns;
     kf.stationary = stationary;
-    if (kf.id > 0 && pre_kf_) kf.pre = std::move(*pre_kf_);
+    if (kf.id > 0 && pre_kf_) kf.pre = std::make_unique<imu::ImuPreintegration<double>>(std::move(*pre_kf_));
     kf.feats = f.feats;
+    // A point the mapper retired since this frame matched it is dropped, not linked: its
+    // slot may later hold another point.
+    for (int& id : f.mp)
+      if (id >= 0 && m.points[id].bad) id = -1;
     kf.mp = f.mp;
     for (std::size_t i = 0; i < kf.mp.size(); ++i)
       if (kf.mp[i] >= 0) m.points[kf.mp[i]].obs.emplace_back(kf.id, static_cast<int>(i));
@@ -309,8 +313,7 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
       p.desc = ft.desc;
       p.first_kf = kf.id;
       p.obs.emplace_back(kf.id, i);
-      kf.mp[i] = static_cast<int>(m.points.size());
-      m.points.push_back(std::move(p));
+      kf.mp[i] = m.addPoint(std::move(p));
       ++created;
     }
     f.mp = kf.mp;
@@ -318,7 +321,6 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
     // points for a map's first keyframe).
     ref_kf_points_ = kf.id == 0 ? created : tracked;
     m.kfs.push_back(std::move(kf));
-    m.live_points += created;
     map_id = m.id;
   }
   last_kf_ = kf_id;

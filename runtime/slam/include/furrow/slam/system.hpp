@@ -48,6 +48,10 @@ struct SystemOptions {
   FusionMode mode = FusionMode::kVi;
   /// Tracking waits for local mapping after each keyframe (reproducible output).
   bool deterministic = true;
+  /// false: frames() and trajectory() hold only the newest frame, for a long live run that
+  /// streams its frames through on_frame (memory stays flat). Loose mode keeps them all (its
+  /// pose graph re-expresses every frame at the end).
+  bool keep_frames = true;
 };
 
 /// The estimate of one processed frame.
@@ -81,7 +85,8 @@ class System {
   /// Called on the tracking thread after every processed frame.
   std::function<void(const FramePose&)> on_frame;
 
-  /// Every processed frame (the estimate when it was tracked).
+  /// Every processed frame (the estimate when it was tracked); only the newest one with
+  /// SystemOptions::keep_frames false.
   const std::vector<FramePose>& frames() const;
   /// The keyframes of all maps with their current (optimised) states, in time order.
   std::vector<FramePose> keyframes() const;
@@ -113,6 +118,11 @@ class System {
     std::int64_t gnss_factor_uses = 0;///< GNSS residuals added over all local BAs (tight)
     std::int64_t gnss_gated = 0;      ///< residuals refused by the χ² innovation gate (tight)
     bool imu_initialised = false;
+    // Memory held by the maps (a long run stays bounded):
+    std::int64_t points_created = 0;        ///< map points ever created
+    std::int64_t point_slots = 0;           ///< stored points: live + retired awaiting reuse
+    std::int64_t keyframes_with_features = 0;     ///< not slimmed (inside the feature window)
+    std::int64_t keyframes_with_preintegration = 0;  ///< holding their IMU preintegration
   };
   Stats stats() const;
 
