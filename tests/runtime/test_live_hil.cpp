@@ -305,6 +305,10 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   const std::size_t last = health.rfind('\n', health.size() - 2);
   CHECK(health.substr(last + 1).rfind("{\"event\":\"summary\"", 0) == 0);
   CHECK(health.find("\"mode\":\"gnss_stereo_inertial\"") != std::string::npos);
+  // before the map is aligned with the fixes the health line says why there is no position yet
+  const std::size_t waiting = health.find("\"mode\":\"stereo_inertial (waiting for the GNSS alignment)\"");
+  CHECK(waiting != std::string::npos);
+  CHECK(waiting < health.find("\"mode\":\"gnss_stereo_inertial\""));
   checkStereoHealth(health, r);
 
   // ---- accuracy: the live trajectory (stamps mapped back to the sequence's time) against the

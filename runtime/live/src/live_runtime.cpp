@@ -401,6 +401,7 @@ RunReport runLive(const RunOptions& o) {
   sopt.mode = mode;
   // default false: the mapper's BA yields to new keyframes, as on the robot
   sopt.deterministic = o.deterministic;
+  sopt.keep_frames = false;  // streamed to trajectory.tum frame by frame (on_frame)
   slam::System slam(rig, sopt, &log);
 
   // ---- recording (before the readers start: a folder that cannot be written fails the start)
@@ -547,6 +548,7 @@ RunReport runLive(const RunOptions& o) {
   std::optional<LastFix> last_fix;
   TimeNs exposure_ns = 0;  // of the frame being tracked
   std::string last_tracking = "waiting_for_imu";
+  std::optional<int> last_map_id;  // the map of the newest tracked frame
   RateMeter imu_rate(t_start), gnss_rate(t_start), cam_rate(t_start);
 
   // ---- the published pose: the navigator (navigator.hpp) between and without SLAM frames
@@ -634,6 +636,7 @@ RunReport runLive(const RunOptions& o) {
   slam.on_frame = [&](const slam::FramePose& f) {
     last_tracking = trackingName(f.tracking);
     if (f.tracking == slam::TrackingState::kWaitingForImu || !f.state.allFinite()) return;
+    last_map_id = f.map_id;
     const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
     nav.addFrame(f, geo);
     traj.write(tumLine(hil_clock ? hil_clock->toSeq(f.t_ns) : f.t_ns, f.state.T_W_B));
@@ -802,6 +805,9 @@ RunReport runLive(const RunOptions& o) {
     const bool gnss_silent = h.sensors[1].silent_s > 3.0 / std::max(rc.gnss.rate_hz, 0.1) + 1.0;
     const bool cam_silent = h.sensors[2].silent_s > 1.0;
     // what the published pose is (the navigator's mode), and why when degraded
+    // the geo-reference of the map being tracked (after a reset the older map's does not apply)
+    const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
+    const bool geo_current = geo && last_map_id && geo->map_id == *last_map_id;
     const std::string why = std::string(cam_silent ? "camera silent" : "visual tracking lost") +
                             (gnss_silent ? ", gnss silent" : "");
     if (imu_silent) h.mode = "no_imu: pose not published";
@@ -810,13 +816,15 @@ RunReport runLive(const RunOptions& o) {
     else if (nav_mode == NavMode::kNone) h.mode = last_tracking == "waiting_for_imu" ? "starting" : "no_pose: pose not published (" + why + ")";
     else if (mode == slam::FusionMode::kVi) h.mode = "stereo_inertial";
     else if (gnss_silent) h.mode = "stereo_inertial (gnss silent)";
+    else if (!geo_current)  // no position is published until the map is aligned with the fixes
+      h.mode = geo ? "stereo_inertial (new map waiting for its geo-reference)" : "stereo_inertial (waiting for the GNSS alignment)";
     else h.mode = "gnss_stereo_inertial";
     h.tracking = last_tracking;
     const slam::System::Stats st = slam.stats();
     h.frames = st.frames, h.keyframes = st.keyframes, h.map_resets = st.resets;
     h.gnss_fixes = st.gnss_fixes, h.gnss_rejected = st.gnss_rejected, h.gnss_attached = st.gnss_attached;
     h.gnss_factor_uses = st.gnss_factor_uses;
-    h.geo_referenced = slam.geoReference().has_value();
+    h.geo_referenced = geo_current;
     h.latency_ms = recent_latency.stats();
     h.poses_published = report.poses_published;
     h.nmea_sentences = report.nmea_sentences;
