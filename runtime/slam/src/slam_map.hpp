@@ -91,7 +91,7 @@ struct KeyFrame {
   FrameFeatures feats;
   std::vector<int> mp;  // map point per feature, -1 none
   // Preintegration from the previous keyframe to this one: none for the map's first, and freed
-  // (about 2.5 KB with its samples) once the keyframe is slim and the IMU initialisation over.
+  // (1.2 KB plus 104 B per IMU interval) once the keyframe is slim and the IMU initialisation over.
   std::unique_ptr<imu::ImuPreintegration<double>> pre;
   bool stationary = false;  // the robot stood still over the interval from the previous keyframe
   bool slim = false;        // features released (outside every window)
@@ -101,7 +101,7 @@ struct KeyFrame {
 /// A map. Its memory is bounded on a long run: keyframes outside every window release their
 /// features (LocalMapper::slim) and, once the IMU initialisation no longer re-optimises the
 /// whole map, their preintegration; a retired point's slot is reused for a new point. What
-/// stays per keyframe is its state and GNSS observations (about 0.3 KB): the trajectory.
+/// stays per keyframe is its state and GNSS observations (0.3 KB + 112 B per fix): the trajectory.
 struct Map {
   /// Keyframes inserted after a point's retirement before its slot is reused. By then no
   /// thread holds the old id: the tracker rebuilds its matches every frame and inserts at most
