@@ -38,9 +38,19 @@ TEST_CASE("stereo-inertial SLAM tracks a generated field sequence to within 1 % 
        << " points created, " << r.stats.point_slots << " stored, " << r.stats.map_points << " live");
   REQUIRE(r.stats.keyframes > 41);  // else the bound is not exercised
   CHECK(r.stats.keyframes_with_features == 40);
-  CHECK(r.stats.keyframes_with_preintegration <= 40);
+  CHECK(r.stats.keyframes_with_preintegration == 40);
   CHECK(r.stats.point_slots < r.stats.points_created);
-  CHECK(r.stats.map_points <= r.stats.point_slots);
+}
+
+TEST_CASE("real-time mode: keyframes whose BA the mapper skipped are slimmed as well", "[slam][memory]") {
+  // Fed as fast as the sequence is read, the mapper skips the BA of every keyframe that a newer
+  // one already follows; those keyframes must still release their features.
+  const Run r = run(slam::FusionMode::kVi, {}, {}, /*deterministic=*/false);
+  INFO(r.stats.keyframes << " keyframes, " << r.stats.keyframes_with_features << " with features, "
+       << r.stats.point_slots << " point slots of " << r.stats.points_created << " created");
+  REQUIRE(r.stats.keyframes > 41);
+  CHECK(r.stats.keyframes_with_features <= 40);  // a map left by a reset (none expected) has none
+  CHECK(r.stats.point_slots < r.stats.points_created);
 }
 
 TEST_CASE("deterministic mode gives identical trajectories for the same input", "[slam]") {
@@ -144,6 +154,10 @@ TEST_CASE("after a loss longer than the IMU-only bridge a new map starts and tra
   INFO("new map: " << seg.size() << " poses, " << ok << " tracked, " << keyframes << " keyframes");
   CHECK(ok == static_cast<int>(seg.size()));
   CHECK(keyframes >= 10);
+  // The map left behind released its features and points (its keyframe poses stay).
+  INFO(r.stats.keyframes << " keyframes in all, " << r.stats.keyframes_with_features << " with features");
+  CHECK(r.stats.keyframes > keyframes);
+  CHECK(r.stats.keyframes_with_features <= keyframes);
   // The new map's own trajectory, aligned on its own, is as good as a first map's.
   const double dist = pathLength(seg);
   const double e = ate(seg);

@@ -72,11 +72,13 @@ inline slam::RigConfig rig() {
 /// Changes the rig of `rig()` before a run.
 using RigTweak = std::function<void(slam::RigConfig&)>;
 
-/// Runs the SLAM (deterministic) over the whole sequence, through `feed` when given, with the
-/// rig of `rig()` changed by `tweak` when given.
-inline Run run(slam::FusionMode mode, const Feed& feed = {}, const RigTweak& tweak = {}) {
+/// Runs the SLAM over the whole sequence (deterministic unless `deterministic` is false: then
+/// the events come as fast as they are read and the mapper skips the BAs of keyframes that a
+/// newer one follows), through `feed` when given, with the rig of `rig()` changed by `tweak`.
+inline Run run(slam::FusionMode mode, const Feed& feed = {}, const RigTweak& tweak = {}, bool deterministic = true) {
   slam::SystemOptions o;
   o.mode = mode;
+  o.deterministic = deterministic;
   slam::RigConfig r = rig();
   if (tweak) tweak(r);
   slam::System sys(r, o);

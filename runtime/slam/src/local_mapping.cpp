@@ -127,7 +127,11 @@ void LocalMapper::process(int map_id, int kf) {
     return map_id == ctx_.maps.back()->id;
   }();
   if (!is_current) return;  // a map left behind by a reset keeps its last optimised state
-  if (more_waiting && !ctx_.options.deterministic) return;  // the newer keyframe's BA covers this one
+  if (more_waiting && !ctx_.options.deterministic) {  // the newer keyframe's BA covers this one
+    std::lock_guard<std::mutex> lock(ctx_.mutex);
+    slim(*ctx_.maps[map_id], kf);
+    return;
+  }
   auto baLine = [&](const char* kind, const BaResult& r) {
     return JsonLine(kind).add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
         .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
@@ -184,25 +188,31 @@ void LocalMapper::cullPoints(Map& m, int kf) {
 }
 
 void LocalMapper::slim(Map& m, int kf) {
-  const int k = kf - ctx_.tuning.keep_features_keyframes;
-  if (k < 0 || m.kfs[k].slim) return;
-  KeyFrame& old = m.kfs[k];
-  for (int id : old.mp) {
-    if (id < 0) continue;
-    MapPoint& p = m.points[id];
-    if (p.bad) continue;
-    int newest = -1;
-    for (const auto& o : p.obs) newest = std::max(newest, o.first);
-    if (newest <= k) m.retirePoint(id);  // no keyframe that keeps its features sees this point
+  // Every keyframe older than the newest keep_features_keyframes releases its features (a
+  // cursor: in real-time mode keyframes whose BA was skipped are slimmed with a later one).
+  for (; m.slim_upto <= kf - ctx_.tuning.keep_features_keyframes; ++m.slim_upto) {
+    const int k = m.slim_upto;
+    KeyFrame& old = m.kfs[static_cast<std::size_t>(k)];
+    for (int id : old.mp) {
+      if (id < 0) continue;
+      MapPoint& p = m.points[id];
+      if (p.bad) continue;
+      int newest = -1;
+      for (const auto& o : p.obs) newest = std::max(newest, o.first);
+      if (newest <= k) m.retirePoint(id);  // no keyframe that keeps its features sees this point
+    }
+    old.feats = FrameFeatures();
+    std::vector<int>().swap(old.mp);
+    old.slim = true;
   }
-  old.feats = FrameFeatures();
-  old.mp.clear();
-  old.mp.shrink_to_fit();
-  old.slim = true;
   // Once the IMU initialisation is over only the local windows (at most LocalBA.window <
   // keep_features_keyframes keyframes) use preintegrations, so the slim keyframes' go.
   if (m.imu_stage >= 3)
-    for (; m.pre_freed_upto <= k; ++m.pre_freed_upto) m.kfs[static_cast<std::size_t>(m.pre_freed_upto)].pre.reset();
+    for (; m.pre_freed_upto < m.slim_upto; ++m.pre_freed_upto) {
+      auto& pre = m.kfs[static_cast<std::size_t>(m.pre_freed_upto)].pre;
+      if (pre) --m.with_pre;
+      pre.reset();
+    }
 }
 
 void LocalMapper::retireMap(Map& m) {
@@ -218,7 +228,8 @@ void LocalMapper::retireMap(Map& m) {
   std::vector<MapPoint>().swap(m.points);
   m.free_points.clear();
   m.live_points = 0;
-  m.pre_freed_upto = static_cast<int>(m.kfs.size());
+  m.slim_upto = m.pre_freed_upto = static_cast<int>(m.kfs.size());
+  m.with_pre = 0;
   m.retired = true;
 }
 

@@ -184,7 +184,11 @@ JsonLine& addSummary(JsonLine& line, const System::Stats& s) {
       .add("gnss_attached", s.gnss_attached)
       .add("gnss_unattached", s.gnss_unattached)
       .add("gnss_factor_uses", s.gnss_factor_uses)
-      .add("gnss_gated", s.gnss_gated);
+      .add("gnss_gated", s.gnss_gated)
+      .add("points_created", s.points_created)
+      .add("point_slots", s.point_slots)
+      .add("keyframes_with_features", s.keyframes_with_features)
+      .add("keyframes_with_preintegration", s.keyframes_with_preintegration);
 }
 
 std::string summaryText(const System::Stats& s, FusionMode mode) {

@@ -1,7 +1,8 @@
 #pragma once
 // The SLAM's map (internal to furrow_slam): keyframes with their features and IMU
 // preintegration, map points with their observations, shared by tracking and local mapping
-// under one mutex. Indices are stable: keyframe i is kfs[i], map point j is points[j].
+// under one mutex. Keyframe i is kfs[i] for good; map point j is points[j] until it is retired,
+// and its slot may hold a new point Map::kPointReuseKeyframes keyframes later.
 #include <array>
 #include <bit>
 #include <cstdint>
@@ -103,9 +104,11 @@ struct KeyFrame {
 /// whole map, their preintegration; a retired point's slot is reused for a new point. What
 /// stays per keyframe is its state and GNSS observations (0.3 KB + 112 B per fix): the trajectory.
 struct Map {
-  /// Keyframes inserted after a point's retirement before its slot is reused. By then no
-  /// thread holds the old id: the tracker rebuilds its matches every frame and inserts at most
-  /// one keyframe per frame; the mapper holds ids only inside one BA and retires them itself.
+  /// Keyframes inserted after a point's retirement before its slot is reused. Only the mapper
+  /// retires and only the tracker adds points; neither keeps a retired id past a keyframe
+  /// insertion: the tracker checks its ids against `bad` every frame (localMap, insertKeyframe)
+  /// and inserts at most one keyframe per frame, and the mapper holds ids only inside one BA
+  /// (which skips bad points). One insertion would do; 20 is a margin.
   static constexpr int kPointReuseKeyframes = 20;
 
   int id = 0;
@@ -117,7 +120,9 @@ struct Map {
   int live_points = 0;
   std::int64_t points_created = 0;
   std::deque<std::pair<int, int>> free_points;  // retired (point id, kfs.size() then), oldest first
+  int slim_upto = 0;       // keyframes [0, slim_upto) are slim, the others keep their features
   int pre_freed_upto = 0;  // keyframes [0, pre_freed_upto) have no preintegration any more
+  int with_pre = 0;        // keyframes holding a preintegration
   bool retired = false;    // a newer map took over: features, points, preintegrations freed
 
   /// Marks point `id` bad and queues its slot for reuse; the caller has already cleared the

@@ -335,10 +335,8 @@ System::Stats System::stats() const {
     s.map_points += m->live_points;
     s.points_created += m->points_created;
     s.point_slots += static_cast<std::int64_t>(m->points.size());
-    for (const auto& K : m->kfs) {
-      s.keyframes_with_features += !K.slim;
-      s.keyframes_with_preintegration += K.pre != nullptr;
-    }
+    s.keyframes_with_features += static_cast<std::int64_t>(m->kfs.size()) - m->slim_upto;
+    s.keyframes_with_preintegration += m->with_pre;
     s.imu_initialised = m->imu_stage > 0;
   }
   s.resets = impl_->ctx.maps.empty() ? 0 : static_cast<std::int64_t>(impl_->ctx.maps.size()) - 1;

@@ -286,7 +286,10 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
     kf.state = f.state;
     kf.state.t_ns = f.t_ns;
     kf.stationary = stationary;
-    if (kf.id > 0 && pre_kf_) kf.pre = std::make_unique<imu::ImuPreintegration<double>>(std::move(*pre_kf_));
+    if (kf.id > 0 && pre_kf_) {
+      kf.pre = std::make_unique<imu::ImuPreintegration<double>>(std::move(*pre_kf_));
+      ++m.with_pre;
+    }
     kf.feats = f.feats;
     // A point the mapper retired since this frame matched it is dropped, not linked: its
     // slot may later hold another point.

@@ -94,6 +94,8 @@ struct HealthSnapshot {
   std::string mode;         ///< announced operating mode (e.g. gnss_stereo_inertial, stereo_inertial)
   std::int64_t frames = 0, keyframes = 0, map_resets = 0;
   std::int64_t gnss_fixes = 0, gnss_rejected = 0, gnss_attached = 0, gnss_factor_uses = 0;
+  /// The map being tracked is aligned with the fixes (after a reset false until the new map
+  /// is, even while gnss_inertial publishes positions in the older map's frame).
   bool geo_referenced = false;
   Percentiles latency_ms;   ///< exposure → publication [ms] over the latest poses
   std::uint64_t poses_published = 0;
