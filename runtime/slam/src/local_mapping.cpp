@@ -201,9 +201,7 @@ void LocalMapper::slim(Map& m, int kf) {
       for (const auto& o : p.obs) newest = std::max(newest, o.first);
       if (newest <= k) m.retirePoint(id);  // no keyframe that keeps its features sees this point
     }
-    old.feats = FrameFeatures();
-    std::vector<int>().swap(old.mp);
-    old.slim = true;
+    old.releaseFeatures();
   }
   // Once the IMU initialisation is over only the local windows (at most LocalBA.window <
   // keep_features_keyframes keyframes) use preintegrations, so the slim keyframes' go.
@@ -220,9 +218,7 @@ void LocalMapper::retireMap(Map& m) {
   // stay (the trajectory), its features, points and preintegrations go.
   if (m.retired) return;
   for (KeyFrame& K : m.kfs) {
-    K.feats = FrameFeatures();
-    std::vector<int>().swap(K.mp);
-    K.slim = true;
+    K.releaseFeatures();
     K.pre.reset();
   }
   std::vector<MapPoint>().swap(m.points);

@@ -97,6 +97,13 @@ struct KeyFrame {
   bool stationary = false;  // the robot stood still over the interval from the previous keyframe
   bool slim = false;        // features released (outside every window)
   std::vector<GnssObservation> gnss;
+
+  /// Releases the features and their map-point links (LocalMapper::slim, retireMap).
+  void releaseFeatures() {
+    feats = FrameFeatures();
+    std::vector<int>().swap(mp);
+    slim = true;
+  }
 };
 
 /// A map. Its memory is bounded on a long run: keyframes outside every window release their

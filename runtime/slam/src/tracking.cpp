@@ -436,7 +436,8 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     // A new map's first frame predicts with an unknown velocity, and a frame after a gap with
     // the IMU alone over it: the wide radius.
     const bool fresh = std::exchange(fresh_map_, false);
-    const bool after_gap = seconds(f.t_ns - last_.t_ns) > tu.frame_gap_s;
+    const double gap_s = seconds(f.t_ns - last_.t_ns);
+    const bool after_gap = gap_s > tu.frame_gap_s;
     matched = matchByProjection(f, cands, was_ok && !fresh && !after_gap ? tu.radius_first_px : tu.radius_lost_px,
                                 f.mp, dist);
     flow = medianFlow(f);
@@ -465,7 +466,6 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
       inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
     }
     const int needed = was_ok ? tu.min_inliers : tu.recover_inliers;
-    const double gap_s = seconds(f.t_ns - last_.t_ns);
     if (inliers >= needed) {
       if (!was_ok) ctx_.log_line(JsonLine("recovered").add("t_ns", static_cast<std::int64_t>(f.t_ns)));
       state_ = TrackingState::kOk;
