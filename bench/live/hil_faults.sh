@@ -57,6 +57,7 @@ for name in clean faults; do
   rec=$(summary "$out" | python3 -c 'import json,sys; d=json.load(sys.stdin); print("gnss opens %d disconnects %d epochs %d | imu bus_errors %d samples %d | camera dropped %d, frames %d | nav fixes applied %d | nmea epochs %d (geo %d)" % (d["gnss_serial"]["opens"], d["gnss_serial"]["disconnects"], d["gnss_epochs"], d["imu_driver"]["bus_errors"], d["imu_samples"], d["hil_camera_frames_dropped"], d["stereo_frames"], d["nav"]["fixes_applied"], d["nmea_epochs"], d["geo_poses"]))')
   printf "%-8s %10s %10s  %s\n" "$name" "$(ate "$out/trajectory.tum")" "$(ate "$out/nav.tum")" "$rec"
   echo "         $(cat "$out.time")"
+  summary "$out" | python3 -c 'import json,sys; d=json.load(sys.stdin); l=d["latency_ms"]; n=d["nav_lag_ms"]; q=d["queues"]["slam"]; print("         exposure -> pose: median %.1f ms, p99 %.1f ms | IMU sample -> published nav pose: median %.1f ms, p99 %.1f ms, max %.1f ms | SLAM queue: high water %d, refused %d" % (l["median"], l["p99"], n["median"], n["p99"], n["max"], q["high_water"], q["dropped"]))'
 done
 t0=$(ate "$work/clean/trajectory.tum"); t1=$(ate "$work/faults/trajectory.tum")
 n0=$(ate "$work/clean/nav.tum"); n1=$(ate "$work/faults/nav.tum")

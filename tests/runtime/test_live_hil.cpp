@@ -233,6 +233,11 @@ TEST_CASE("furrow-run HIL: the smoke sequence in real time through the drivers, 
   CHECK(r.nmea_epochs >= 180);  // 10 Hz (publish.nmea_rate_hz) from the navigator, for 20 s
   CHECK(r.geo_poses >= 50);     // of which those after the GNSS alignment (~8 s before the end)
   CHECK(r.nav_published >= 900);  // the IMU-propagated pose at 50 Hz (publish.nav_rate_hz) over UDP
+  // the lag from an IMU sample's stamp to the publication of its pose is measured (its size is
+  // a benchmark's: bench/live/hil_faults.sh)
+  CHECK(r.nav_lag_ms.n >= r.nav_published);
+  CHECK(r.nav_lag_ms.median >= 0.0);
+  CHECK(r.nav_lag_ms.max >= r.nav_lag_ms.p99);
   CHECK(r.slam.gnss_attached > 0);
   CHECK(r.latency_ms.n == r.poses_published);
   CHECK(r.latency_ms.median > 0.0);
@@ -408,6 +413,14 @@ void checkEverythingFedOrCounted(const live::RunReport& r) {
   CHECK(r.gnss_queue.pushed == r.gnss_epochs);
   CHECK(r.imu_samples + r.imu_queue.dropped == r.imu_driver.samples);
   CHECK(static_cast<std::uint64_t>(r.slam.gnss_fixes) == r.gnss_fixes);
+  // the SLAM thread took every sample, fix and pair the live loop handed it, and processed all
+  // of them before the SLAM finished
+  CHECK(r.slam_queue.dropped == 0);
+  CHECK(r.slam_queue.rejected_closed == 0);
+  CHECK(r.slam_queue.size == 0);
+  CHECK(r.slam_queue.popped == r.slam_queue.pushed);
+  CHECK(r.slam_queue.pushed == r.imu_samples + r.gnss_fixes + r.stereo_frames);
+  CHECK(static_cast<std::uint64_t>(r.slam.frames) <= r.stereo_frames);
   // stereo: fed, dropped from the queue or as stale, or dropped because no IMU data covered it
   CHECK(r.stereo_frames + r.frames_without_imu + r.stereo_queue.dropped == r.stereo_queue.pushed);
 }

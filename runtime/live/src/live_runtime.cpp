@@ -28,6 +28,7 @@
 #include "furrow/live/error_backoff.hpp"
 #include "furrow/live/hil.hpp"
 #include "furrow/live/navigator.hpp"
+#include "furrow/live/slam_worker.hpp"
 #include "furrow/live/nmea_publisher.hpp"
 #include "furrow/slam/run_log.hpp"
 #include "tty.hpp"
@@ -244,9 +245,11 @@ std::string reportJson(const RunReport& r) {
          std::to_string(r.nav.imu_dropped) + "}" + ",\"nmea_sentences\":" +
          std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"camera_errors\":" + std::to_string(r.camera_errors) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
          std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
-         queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + "},\"latency_ms\":{\"n\":" +
-         std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) + ",\"p99\":" +
-         num(r.latency_ms.p99, 3) + ",\"max\":" + num(r.latency_ms.max, 3) + "},\"imu_driver\":{\"samples\":" +
+         queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + ",\"slam\":" + queueJson(r.slam_queue) +
+         "},\"latency_ms\":{\"n\":" + std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) +
+         ",\"p99\":" + num(r.latency_ms.p99, 3) + ",\"max\":" + num(r.latency_ms.max, 3) + "},\"nav_lag_ms\":{\"n\":" +
+         std::to_string(r.nav_lag_ms.n) + ",\"median\":" + num(r.nav_lag_ms.median, 3) + ",\"p99\":" +
+         num(r.nav_lag_ms.p99, 3) + ",\"max\":" + num(r.nav_lag_ms.max, 3) + "},\"imu_driver\":{\"samples\":" +
          std::to_string(r.imu_driver.samples) + ",\"edges\":" + std::to_string(r.imu_driver.edges) + ",\"lost_edges\":" +
          std::to_string(r.imu_driver.lost_edges) + ",\"fifo_overflows\":" + std::to_string(r.imu_driver.fifo_overflows) +
          ",\"bus_errors\":" + std::to_string(r.imu_driver.bus_errors) + ",\"reinits\":" +
@@ -403,6 +406,13 @@ RunReport runLive(const RunOptions& o) {
   sopt.deterministic = o.deterministic;
   sopt.keep_frames = false;  // streamed to trajectory.tum frame by frame (on_frame)
   slam::System slam(rig, sopt, &log);
+  // The SLAM runs on its own thread (slam_worker.hpp); this one serves the navigator and the
+  // outputs while a frame is tracked. Declared after `slam`: joined before it goes.
+  SlamWorker::Options wopt;
+  wopt.capacity = static_cast<std::size_t>(rc.queue.imu + rc.queue.gnss);
+  wopt.deterministic = o.deterministic;
+  wopt.geo = mode != slam::FusionMode::kVi;
+  SlamWorker worker(slam, wopt);
 
   // ---- recording (before the readers start: a folder that cannot be written fails the start)
   std::unique_ptr<Recorder> recorder;
@@ -532,10 +542,13 @@ RunReport runLive(const RunOptions& o) {
     cam_done = true;
   }));
 
-  // ---- the SLAM thread (this one) -------------------------------------------------------------
+  // ---- the live loop (this thread): the navigator and the outputs; the SLAM is on `worker` ----
   UtcClock utc;
   LatencyWindow recent_latency(1024);
   std::vector<double> all_latency;
+  // IMU sample stamp → publication of the navigator's pose for it (NMEA epoch or "nav" line):
+  // the health line's window and the run's (its newest 65536)
+  LatencyWindow recent_nav_lag(1024), nav_lag(1 << 16);
   std::optional<gnss::LocalEnu> enu;
   double enu_lat = NAN, enu_lon = NAN, enu_h = NAN;
   QualityPolicy qpolicy;
@@ -546,7 +559,6 @@ RunReport runLive(const RunOptions& o) {
     int sats = 0;
   };
   std::optional<LastFix> last_fix;
-  TimeNs exposure_ns = 0;  // of the frame being tracked
   std::string last_tracking = "waiting_for_imu";
   std::optional<int> last_map_id;  // the map of the newest tracked frame
   RateMeter imu_rate(t_start), gnss_rate(t_start), cam_rate(t_start);
@@ -631,18 +643,20 @@ RunReport runLive(const RunOptions& o) {
            std::to_string(static_cast<int>(gp.quality)) + ",\"hdop\":" + num(gp.hdop, 1);
   };
 
-  // Every SLAM frame: trajectory.tum, the frame-rate "pose" JSON line, the latency from exposure,
-  // and the navigator reset to it.
-  slam.on_frame = [&](const slam::FramePose& f) {
+  // Every SLAM frame (from the worker): trajectory.tum, the frame-rate "pose" JSON line, the
+  // latency from exposure, and the navigator reset to it.
+  auto onFrame = [&](const SlamWorker::FrameDone& d) {
+    const slam::FramePose& f = d.pose;
     last_tracking = trackingName(f.tracking);
     if (f.tracking == slam::TrackingState::kWaitingForImu || !f.state.allFinite()) return;
     last_map_id = f.map_id;
-    const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
+    const auto& geo = d.geo;
     nav.addFrame(f, geo);
     traj.write(tumLine(hil_clock ? hil_clock->toSeq(f.t_ns) : f.t_ns, f.state.T_W_B));
     ++report.poses_published;
     const TimeNs now = monotonicNowNs();
-    const double lat_ms = static_cast<double>(now - exposure_ns) * 1e-6;
+    // from the exposure as the camera stamped it (the SLAM's frame time is less the offset)
+    const double lat_ms = static_cast<double>(now - (f.t_ns + rig.cam_time_offset_ns)) * 1e-6;
     recent_latency.add(lat_ms);
     all_latency.push_back(lat_ms);
     if (udp) {
@@ -679,6 +693,11 @@ RunReport runLive(const RunOptions& o) {
     const bool nmea_due = t_now > 0 && t_now >= next_nmea_ns;
     const bool nav_due = out && udp && nav_period_ns > 0 && out->t_ns >= next_nav_ns;
     if (!nmea_due && !nav_due) return;
+    if (out) {
+      const double lag_ms = static_cast<double>(monotonicNowNs() - out->t_ns) * 1e-6;
+      recent_nav_lag.add(lag_ms);
+      nav_lag.add(lag_ms);
+    }
     GeoPose gp;
     gp.t_ns = t_now;
     if (out) {
@@ -728,26 +747,40 @@ RunReport runLive(const RunOptions& o) {
     } else {
       fix.t_ns = s.fix.t_ns - gnss_latency_ns;
     }
-    const auto before = slam.stats().gnss_rejected;
-    slam.addGnss(fix);
     nav.addGnss(fix);
+    if (!worker.addGnss(fix)) return;  // refused for room (counted): not fed, not recorded
+    // its outcome comes back as a FixDone (drainSlam)
     ++report.gnss_fixes;
     if (recorder) {
       gnss::Fix r = fix;
       r.t_ns = recT(fix.t_ns);
       recorder->gnss(r);
     }
-    if (slam.stats().gnss_rejected == before)
-      last_fix = LastFix{fix.t_ns, ggaCode(fix.quality), std::sqrt(0.5 * (fix.cov_enu_m2(0, 0) + fix.cov_enu_m2(1, 1))),
-                         fix.satellites};
+  };
+  // What the worker gave back: tracked frames (published) and the SLAM's verdict on each fix
+  // (an accepted one sets the GGA quality, satellites and HDOP of the published pose).
+  auto drainSlam = [&]() {
+    while (auto out = worker.pop()) {
+      if (const auto* d = std::get_if<SlamWorker::FrameDone>(&*out)) {
+        onFrame(*d);
+      } else {
+        const auto& fd = std::get<SlamWorker::FixDone>(*out);
+        const gnss::Fix& fix = fd.fix;
+        if (fd.accepted)
+          last_fix = LastFix{fix.t_ns, ggaCode(fix.quality), std::sqrt(0.5 * (fix.cov_enu_m2(0, 0) + fix.cov_enu_m2(1, 1))),
+                             fix.satellites};
+      }
+    }
   };
 
   auto feedImu = [&](const drivers::imu::ImuSample& s) {
     if (s.t_ns <= last_imu_ns) return;
-    slam.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
     last_imu_ns = s.t_ns;
-    ++report.imu_samples;
-    if (recorder) recorder->imu(imu::ImuSampled{recT(s.t_ns), s.gyro_rad_s, s.accel_m_s2});
+    // refused for room (counted in the SLAM queue's drops): the navigator still has it
+    if (worker.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2})) {
+      ++report.imu_samples;
+      if (recorder) recorder->imu(imu::ImuSampled{recT(s.t_ns), s.gyro_rad_s, s.accel_m_s2});
+    }
     imu_rate.addStamped(s.t_ns, monotonicNowNs());
     nav.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2});
     publishNav();
@@ -765,14 +798,25 @@ RunReport runLive(const RunOptions& o) {
       pending.pop_front();
     }
   };
-  // Feeds the pending pairs the IMU covers, in order; drops (counted) the ones that waited too
-  // long, or, when `final` (no IMU sample can come any more), every one not covered.
+  // Feeds the pending pairs the IMU covers, in order, as the worker can take them (one at a
+  // time: the others wait here, under the drop policy above); drops (counted) the ones that
+  // waited too long for IMU data, or, when `final` (no IMU sample can come any more), every one
+  // not covered. `final` waits for the worker instead of leaving a covered pair.
   auto feedPending = [&](bool final) {
     while (!pending.empty()) {
       StereoItem& f = pending.front();
       if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
-        exposure_ns = f.images.t_ns;
-        slam.addStereo(f.images);
+        if (!worker.canTakeStereo()) {
+          if (!final || worker.failed()) break;
+          drainSlam();
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          continue;
+        }
+        if (!worker.addStereo(f.images)) {  // the SLAM failed: the loop ends
+          pending.pop_front();
+          ++frames_dropped_stale;
+          continue;
+        }
         ++report.stereo_frames;
         if (recorder) {
           slam::StereoImages r = f.images;  // shares the pixels; the recorder copies them
@@ -806,7 +850,8 @@ RunReport runLive(const RunOptions& o) {
     const bool cam_silent = h.sensors[2].silent_s > 1.0;
     // what the published pose is (the navigator's mode), and why when degraded
     // the geo-reference of the map being tracked (after a reset the older map's does not apply)
-    const auto geo = mode == slam::FusionMode::kVi ? std::nullopt : slam.geoReference();
+    const SlamWorker::Snapshot snap = worker.snapshot();
+    const auto& geo = snap.geo;
     const bool geo_current = geo && last_map_id && geo->map_id == *last_map_id;
     const std::string why = std::string(cam_silent ? "camera silent" : "visual tracking lost") +
                             (gnss_silent ? ", gnss silent" : "");
@@ -820,12 +865,14 @@ RunReport runLive(const RunOptions& o) {
       h.mode = geo ? "stereo_inertial (new map waiting for its geo-reference)" : "stereo_inertial (waiting for the GNSS alignment)";
     else h.mode = "gnss_stereo_inertial";
     h.tracking = last_tracking;
-    const slam::System::Stats st = slam.stats();
+    const slam::System::Stats& st = snap.stats;
     h.frames = st.frames, h.keyframes = st.keyframes, h.map_resets = st.resets;
     h.gnss_fixes = st.gnss_fixes, h.gnss_rejected = st.gnss_rejected, h.gnss_attached = st.gnss_attached;
     h.gnss_factor_uses = st.gnss_factor_uses;
     h.geo_referenced = geo_current;
     h.latency_ms = recent_latency.stats();
+    h.nav_lag_ms = recent_nav_lag.stats();
+    h.slam_backlog = worker.inputStats().size;
     h.poses_published = report.poses_published;
     h.nmea_sentences = report.nmea_sentences;
     h.udp_failed = udp ? udp->failed() : 0;
@@ -844,12 +891,15 @@ RunReport runLive(const RunOptions& o) {
       break;
     }
     if (quit.load()) break;  // a reader failed (reader_error)
+    if (worker.failed()) break;  // the SLAM threw (rethrown after the shutdown)
     const TimeNs now0 = monotonicNowNs();
     if (now0 >= end_mono) break;
     if (o.hil_dir && imu_done.load() && cam_done.load() && nmea_player->done() && imu_q.size() == 0 &&
         stereo_q.size() == 0 && pending.empty())
       break;
-    if (auto s = imu_q.pop(std::chrono::milliseconds(5))) {
+    auto s = imu_q.pop(std::chrono::milliseconds(5));
+    drainSlam();  // frames first: the samples after a frame are carried from it
+    if (s) {
       do {
         feedImu(*s);
       } while ((s = imu_q.tryPop()));
@@ -868,7 +918,8 @@ RunReport runLive(const RunOptions& o) {
   // ---- shutdown -------------------------------------------------------------------------------
   // Readers first: stopped and joined, so that nothing is pushed any more; then everything still
   // queued goes through the same feed code as in the loop (IMU first, so that it covers the
-  // pending stereo pairs it can), then the SLAM finishes and the outputs are flushed.
+  // pending stereo pairs it can), then the SLAM worker processes all it was given and the SLAM
+  // finishes, its last frames are published and the outputs are flushed.
   joiner();
   const TimeNs readers_stopped_ns = monotonicNowNs();
   imu_q.close();
@@ -881,7 +932,13 @@ RunReport runLive(const RunOptions& o) {
     takeStereo(std::move(*st));
     feedPending(/*final=*/true);
   }
-  slam.finish();
+  std::exception_ptr slam_error;
+  try {
+    worker.finish();
+  } catch (...) {
+    slam_error = std::current_exception();
+  }
+  drainSlam();
   if (recorder) {
     report.recording = true;
     report.record = recorder->finish();  // drained, flushed, closed
@@ -901,6 +958,8 @@ RunReport runLive(const RunOptions& o) {
   report.stereo_queue = stereo_q.stats();
   report.stereo_queue.dropped += frames_dropped_stale;
   report.latency_ms = percentiles(all_latency);
+  report.nav_lag_ms = nav_lag.stats();
+  report.slam_queue = worker.inputStats();
   {
     std::lock_guard<std::mutex> lock(stats_m);
     report.imu_driver = imu_stats;
@@ -927,6 +986,13 @@ RunReport runLive(const RunOptions& o) {
   report.clean_shutdown = closed;
   health_log.write(reportJson(report) + "\n");
   report.clean_shutdown = health_log.close() && closed;
+  if (slam_error && !reader_error) {
+    try {
+      std::rethrow_exception(slam_error);
+    } catch (const std::exception& e) {
+      throw Error(std::string("furrow-run: the SLAM failed: ") + e.what() + " (outputs were flushed up to that point)");
+    }
+  }
   if (reader_error) {
     try {
       std::rethrow_exception(reader_error);

@@ -90,7 +90,9 @@ std::string healthJson(const HealthSnapshot& h) {
        ",\"factor_uses\":" + std::to_string(h.gnss_factor_uses) + ",\"geo_referenced\":" +
        (h.geo_referenced ? "true" : "false") + "},\"latency_ms\":{\"n\":" + std::to_string(h.latency_ms.n) +
        ",\"median\":" + num(h.latency_ms.median) + ",\"p99\":" + num(h.latency_ms.p99) + ",\"max\":" +
-       num(h.latency_ms.max) + "},\"poses_published\":" + std::to_string(h.poses_published) +
+       num(h.latency_ms.max) + "},\"nav_lag_ms\":{\"n\":" + std::to_string(h.nav_lag_ms.n) + ",\"median\":" +
+       num(h.nav_lag_ms.median) + ",\"p99\":" + num(h.nav_lag_ms.p99) + ",\"max\":" + num(h.nav_lag_ms.max) +
+       "},\"slam_backlog\":" + std::to_string(h.slam_backlog) + ",\"poses_published\":" + std::to_string(h.poses_published) +
        ",\"nmea_sentences\":" + std::to_string(h.nmea_sentences) + ",\"udp_failed\":" + std::to_string(h.udp_failed) +
        ",\"cpu_s\":" + num(h.cpu_s, 2);
   if (!h.record_json.empty()) s += ",\"record\":" + h.record_json;

@@ -1,11 +1,13 @@
 #pragma once
 /// @file
 /// The live runtime behind `furrow-run`: one reader thread per device (GNSS serial → receiver,
-/// MPU-9250 FIFO, stereo camera) pushing into a `BoundedQueue` each, and one SLAM thread that
-/// feeds `slam::System` in time order (IMU samples as they come; GNSS fixes stamped on the
-/// monotonic clock from their UTC time; a stereo pair only once the IMU data covers its time)
-/// and publishes every pose: NMEA 0183 (GGA/RMC/HDT) to a pty, device or file, JSON lines over
-/// UDP, trajectory.tum; plus a health line every `publish.health_period_s`.
+/// MPU-9250 FIFO, stereo camera) pushing into a `BoundedQueue` each; the live loop (the calling
+/// thread) that takes them, runs the navigator (navigator.hpp: the IMU-rate pose) and hands the
+/// SLAM its input in time order (IMU samples as they come; GNSS fixes stamped on the monotonic
+/// clock from their UTC time; a stereo pair only once the IMU data covers its time); the SLAM
+/// on its own thread (slam_worker.hpp), so that tracking a frame never holds up the IMU-rate
+/// output; and the loop publishes every pose: NMEA 0183 (GGA/RMC/HDT) to a pty, device or file,
+/// JSON lines over UDP, trajectory.tum; plus a health line every `publish.health_period_s`.
 ///
 /// HIL mode (`RunOptions::hil_dir`) plays a generated sequence through the real drivers
 /// (see hil.hpp); live mode opens the configured devices (serial GNSS, I2C + GPIO MPU-9250,
@@ -97,13 +99,19 @@ struct RunReport {
   /// Reader → SLAM queues at the end (after the shutdown drain: nothing left queued).
   QueueStats imu_queue, gnss_queue, stereo_queue;
   Percentiles latency_ms;                 ///< exposure → publication over the whole run [ms]
+  /// IMU sample stamp → publication of the navigator's pose for it (NMEA epoch or "nav" line),
+  /// over the run's newest 65536 publications [ms]
+  Percentiles nav_lag_ms;
+  /// The hand-over to the SLAM thread (slam_worker.hpp): IMU samples, fixes and stereo pairs;
+  /// `dropped`: refused when full (real-time mode only)
+  QueueStats slam_queue;
   drivers::imu::Mpu9250Stats imu_driver;  ///< the MPU-9250 driver's counters
   std::uint64_t gnss_epochs = 0, gnss_checksum_failures = 0;  ///< the GNSS receiver's epochs / bad checksums
   std::uint64_t hil_gnss_epochs_written = 0;  ///< HIL: NMEA epochs the pty player wrote
   std::uint64_t hil_gnss_hangups = 0;          ///< HIL: pty hang-ups injected
   std::uint64_t hil_camera_frames_dropped = 0; ///< HIL: frames the camera-drop fault swallowed
   drivers::io::SerialStats gnss_serial;        ///< the GNSS serial port's counters (opens = 1 + reconnections)
-  /// The SLAM thread stopped because `RunOptions::stop` was set.
+  /// The live loop stopped because `RunOptions::stop` was set.
   bool stopped_by_signal = false;
   bool clean_shutdown = false;            ///< every thread joined, outputs flushed and closed
   double wall_s = 0.0;                    ///< run time [s]

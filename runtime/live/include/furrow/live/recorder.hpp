@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Recording of the sensor streams exactly as the SLAM thread of `runLive` fed them
+/// Recording of the sensor streams exactly as the live loop of `runLive` handed them to the SLAM
 /// (`furrow-run --record DIR`), in the EuRoC/ASL layout `slam::loadAslDataset` reads, so that
 /// `furrow-slam --euroc DIR` replays it:
 ///
@@ -8,7 +8,7 @@
 ///                                     source; a rig changed in memory, RunOptions::rig_tweak,
 ///                                     is not written)
 ///     DIR/feed.csv                    "kind,t_ns" per line, kind imu|gnss|stereo: the order of
-///                                     the SLAM thread's calls (addImu / addGnss / addStereo).
+///                                     the hand-overs to the SLAM (addImu / addGnss / addStereo).
 ///                                     The live loop interleaves the sensors by arrival, not by
 ///                                     stamp; furrow-slam feeds a folder with a feed.csv in this
 ///                                     order (slam::AslSource), so a deterministic replay
@@ -33,7 +33,7 @@
 /// CLOCK_MONOTONIC [ns] live, and in HIL mode the sequence's time (`HilClock::toSeq`, as
 /// trajectory.tum), so that a recording compares with the sequence's ground truth.
 ///
-/// Threads: `imu`, `gnss` and `stereo` are called by the SLAM thread and never block: they queue
+/// Threads: `imu`, `gnss` and `stereo` are called by the live loop and never block: they queue
 /// the item for the recorder's own writer thread (`BoundedQueue`, drop-newest: the recording
 /// keeps its beginning continuous); an item the full queue refuses is counted as dropped. The
 /// samples (IMU, GNSS and a marker per stereo pair, in call order) share one queue; the images,
@@ -159,7 +159,7 @@ class Recorder {
   std::mutex finish_m_;
   mutable std::mutex stats_m_;
   RecorderStats stats_;  ///< written counts, errors, bytes (guarded by stats_m_)
-  std::uint64_t imu_dropped_ = 0, gnss_dropped_ = 0, stereo_dropped_ = 0;  ///< SLAM thread side (guarded by stats_m_)
+  std::uint64_t imu_dropped_ = 0, gnss_dropped_ = 0, stereo_dropped_ = 0;  ///< live loop side (guarded by stats_m_)
   TimeNs last_gnss_ns_ = 0;
   bool have_gnss_ = false;
   std::set<TimeNs> lost_pairs_;  ///< stamps of the pairs a write error lost (writer thread)

@@ -98,6 +98,10 @@ struct HealthSnapshot {
   /// is, even while gnss_inertial publishes positions in the older map's frame).
   bool geo_referenced = false;
   Percentiles latency_ms;   ///< exposure → publication [ms] over the latest poses
+  /// IMU sample stamp → publication of the navigator's pose for it (NMEA epoch or "nav" line)
+  /// [ms] over the latest publications
+  Percentiles nav_lag_ms;
+  std::size_t slam_backlog = 0;  ///< inputs handed to the SLAM thread and not yet processed
   std::uint64_t poses_published = 0;
   std::uint64_t nmea_sentences = 0;
   std::uint64_t udp_failed = 0;
