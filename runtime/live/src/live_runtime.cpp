@@ -504,6 +504,20 @@ RunReport runLive(const RunOptions& o) {
     // A failing camera is retried with exponential backoff, and its error logged at the 1st,
     // 2nd, 4th, ... failure of a streak with the count of lines suppressed since the last one.
     ErrorBackoff backoff;
+    // A pair goes out as soon as its second eye is in: with two devices read in turn, the eye
+    // read second may be the older one (the phase the reads fall into at the start), and waiting
+    // for the other device's next frame before delivering would add a frame period (66 ms at
+    // 15 Hz) to every pair's latency, for the whole run.
+    auto deliver = [&] {
+      while (auto p = pairer.pop()) {
+        StereoItem it;
+        it.images.t_ns = p->left.t_ns;
+        it.images.left = p->left.image;
+        it.images.right = p->right.image;
+        it.delivered_ns = monotonicNowNs();
+        stereo_q.push(std::move(it));
+      }
+    };
     while (!quit.load()) {
       try {
         if (rc.camera.sbs && !o.hil_dir) {
@@ -514,6 +528,7 @@ RunReport runLive(const RunOptions& o) {
           }
         } else {
           if (auto f = left_src->next(kFrameWaitMs)) pairer.pushLeft(drivers::camera::toGrey(*f));
+          deliver();
           if (auto f = right_src->next(kFrameWaitMs)) pairer.pushRight(drivers::camera::toGrey(*f));
         }
         if (const std::uint64_t streak = backoff.succeeded())
@@ -528,14 +543,7 @@ RunReport runLive(const RunOptions& o) {
                         .add("retry_in_s", static_cast<double>(d.retry_at_ns - monotonicNowNs()) * 1e-9));
         sleepUntilMono(d.retry_at_ns, &quit);
       }
-      while (auto p = pairer.pop()) {
-        StereoItem it;
-        it.images.t_ns = p->left.t_ns;
-        it.images.left = p->left.image;
-        it.images.right = p->right.image;
-        it.delivered_ns = monotonicNowNs();
-        stereo_q.push(std::move(it));
-      }
+      deliver();
       if (left_png && left_png->done() && right_png->done()) break;
     }
     camera_errors = backoff.total();
