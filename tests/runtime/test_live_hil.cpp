@@ -118,7 +118,7 @@ double sensorField(const std::string& line, const std::string& sensor, const std
 }
 
 /// The camera (15 Hz) as the health lines see it: counted as its pairs arrived, so no line
-/// shows a burst of pairs the SLAM thread took late (nor the shutdown drain, in the last line),
+/// shows a burst of pairs the live loop took late (nor the shutdown drain, in the last line),
 /// and the last line's total is every pair the camera reader queued.
 void checkStereoHealth(const std::string& health_jsonl, const live::RunReport& r) {
   const std::vector<std::string> lines = healthLines(health_jsonl);
@@ -420,6 +420,7 @@ void checkEverythingFedOrCounted(const live::RunReport& r) {
   CHECK(r.slam_queue.size == 0);
   CHECK(r.slam_queue.popped == r.slam_queue.pushed);
   CHECK(r.slam_queue.pushed == r.imu_samples + r.gnss_fixes + r.stereo_frames);
+  CHECK(r.slam_outputs_lost == 0);
   CHECK(static_cast<std::uint64_t>(r.slam.frames) <= r.stereo_frames);
   // stereo: fed, dropped from the queue or as stale, or dropped because no IMU data covered it
   CHECK(r.stereo_frames + r.frames_without_imu + r.stereo_queue.dropped == r.stereo_queue.pushed);

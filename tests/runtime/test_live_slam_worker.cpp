@@ -3,10 +3,12 @@
 // bit, and loses nothing even through a queue of 4 inputs (the caller waits); every fix comes
 // back with the SLAM's verdict; the snapshot has the System's counters. A real-time worker
 // whose queue is too small refuses inputs, counts each refusal, never refuses a stereo pair for
-// room, and still finishes with finite poses.
+// room, and still finishes with finite poses. A SLAM that throws stops the worker: inputs are
+// refused, a pair is refused (not left in flight), finish() rethrows, nothing hangs.
 #include <catch2/catch.hpp>
 
 #include <chrono>
+#include <stdexcept>
 #include <thread>
 #include <vector>
 
@@ -23,6 +25,7 @@ struct WorkerRun {
   std::int64_t fixes_done = 0, fixes_accepted = 0;
   std::uint64_t handed = 0, stereo_handed = 0, stereo_refused = 0;
   live::QueueStats input;
+  std::uint64_t outputs_lost = 0;
   SlamWorker::Snapshot snapshot;
   slam::System::Stats stats;  // the System's own after finish()
 };
@@ -70,6 +73,7 @@ WorkerRun runWorker(std::size_t capacity, bool deterministic) {
     w.finish();
     drain();
     r.input = w.inputStats();
+    r.outputs_lost = w.outputsLost();
     r.snapshot = w.snapshot();
     REQUIRE_FALSE(w.failed());
   }
@@ -87,7 +91,8 @@ TEST_CASE("SLAM worker: deterministic, the System's trajectory bit for bit, noth
   CHECK(w.stereo_refused == 0);
   CHECK(w.input.dropped == 0);
   CHECK(w.input.pushed == w.handed);
-  CHECK(w.input.high_water <= 4 + 1);  // the caller waited for room
+  CHECK(w.input.high_water >= 4);  // the queue was full: the caller waited for room
+  CHECK(w.outputs_lost == 0);
   // every fix came back, with the SLAM's verdict
   CHECK(w.fixes_done == direct.stats.gnss_fixes);
   CHECK(w.fixes_accepted == direct.stats.gnss_fixes - direct.stats.gnss_rejected);
@@ -106,9 +111,42 @@ TEST_CASE("SLAM worker: real-time with a queue too small refuses and counts, nev
   CHECK(w.stereo_refused == 0);
   CHECK(w.input.pushed + w.input.dropped == w.handed);
   CHECK(w.input.dropped > 0);  // fed as fast as read: a queue of 2 cannot keep up
-  CHECK(w.input.high_water <= 2 + 1);
+  CHECK(w.input.high_water >= 2);
+  CHECK(w.outputs_lost == 0);
   CHECK(w.frames.size() <= w.stereo_handed);
   CHECK(!w.frames.empty());
   CHECK(slamtest::allFinite(w.frames));
   CHECK(w.snapshot.stats.frames == w.stats.frames);
+}
+
+TEST_CASE("SLAM worker: a SLAM that throws stops the worker; finish() rethrows, nothing hangs", "[live][slam][bad_input]") {
+  slam::SystemOptions o;
+  o.mode = slam::FusionMode::kTight;
+  slam::System sys(slamtest::rig(), o);
+  SlamWorker::Options wo;
+  wo.deterministic = true;
+  SlamWorker w(sys, wo);
+  // after the worker took on_frame over, before any pair is handed (the queue orders the two)
+  sys.on_frame = [](const slam::FramePose&) { throw std::runtime_error("tracking failed (test)"); };
+  slam::AslSource src(slamtest::sequence());
+  int pairs = 0;
+  while (auto e = src.next()) {
+    if (w.failed()) break;
+    if (const auto* s = std::get_if<imu::ImuSampled>(&*e)) {
+      w.addImu(*s);
+    } else if (const auto* st = std::get_if<slam::StereoImages>(&*e)) {
+      while (!w.canTakeStereo() && !w.failed()) std::this_thread::sleep_for(std::chrono::microseconds(200));
+      if (w.failed()) break;
+      w.addStereo(*st);
+      ++pairs;
+    }
+  }
+  for (int i = 0; i < 5000 && !w.failed(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  REQUIRE(w.failed());
+  CHECK(pairs < 60);  // it failed at the first tracked frame, within the first seconds
+  CHECK_FALSE(w.addImu(imu::ImuSampled{}));
+  CHECK(w.canTakeStereo());  // the pair that threw is not left in flight
+  CHECK_FALSE(w.addStereo(slam::StereoImages{}));
+  CHECK_THROWS_AS(w.finish(), std::runtime_error);
+  CHECK_NOTHROW(w.finish());  // once
 }

@@ -202,7 +202,7 @@ std::string queueJson(const QueueStats& s) {
 }
 
 /// A reader's arrival rate over the health periods, from its queue's `pushed` counter: items
-/// count when the reader queued them, not when the SLAM thread took them, so that a backlog
+/// count when the reader queued them, not when the live loop took them, so that a backlog
 /// taken late (after a long SLAM step, or by the drain at shutdown) is no burst.
 struct RateMeter {
   std::uint64_t at_last = 0, at_prev = 0;  // `pushed` at the last two period ends
@@ -246,10 +246,8 @@ std::string reportJson(const RunReport& r) {
          std::to_string(r.nmea_sentences) + ",\"nmea_dropped_bytes\":" + std::to_string(r.nmea_dropped_bytes) + ",\"camera_errors\":" + std::to_string(r.camera_errors) + ",\"udp_sent\":" + std::to_string(r.udp_sent) + ",\"udp_failed\":" +
          std::to_string(r.udp_failed) + ",\"queues\":{\"imu\":" + queueJson(r.imu_queue) + ",\"gnss\":" +
          queueJson(r.gnss_queue) + ",\"stereo\":" + queueJson(r.stereo_queue) + ",\"slam\":" + queueJson(r.slam_queue) +
-         "},\"latency_ms\":{\"n\":" + std::to_string(r.latency_ms.n) + ",\"median\":" + num(r.latency_ms.median, 3) +
-         ",\"p99\":" + num(r.latency_ms.p99, 3) + ",\"max\":" + num(r.latency_ms.max, 3) + "},\"nav_lag_ms\":{\"n\":" +
-         std::to_string(r.nav_lag_ms.n) + ",\"median\":" + num(r.nav_lag_ms.median, 3) + ",\"p99\":" +
-         num(r.nav_lag_ms.p99, 3) + ",\"max\":" + num(r.nav_lag_ms.max, 3) + "},\"imu_driver\":{\"samples\":" +
+         "},\"slam_outputs_lost\":" + std::to_string(r.slam_outputs_lost) + ",\"latency_ms\":" +
+         percentilesJson(r.latency_ms) + ",\"nav_lag_ms\":" + percentilesJson(r.nav_lag_ms) + ",\"imu_driver\":{\"samples\":" +
          std::to_string(r.imu_driver.samples) + ",\"edges\":" + std::to_string(r.imu_driver.edges) + ",\"lost_edges\":" +
          std::to_string(r.imu_driver.lost_edges) + ",\"fifo_overflows\":" + std::to_string(r.imu_driver.fifo_overflows) +
          ",\"bus_errors\":" + std::to_string(r.imu_driver.bus_errors) + ",\"reinits\":" +
@@ -701,11 +699,7 @@ RunReport runLive(const RunOptions& o) {
     const bool nmea_due = t_now > 0 && t_now >= next_nmea_ns;
     const bool nav_due = out && udp && nav_period_ns > 0 && out->t_ns >= next_nav_ns;
     if (!nmea_due && !nav_due) return;
-    if (out) {
-      const double lag_ms = static_cast<double>(monotonicNowNs() - out->t_ns) * 1e-6;
-      recent_nav_lag.add(lag_ms);
-      nav_lag.add(lag_ms);
-    }
+    bool published = false;  // a pose went out (an NMEA epoch or a "nav" line): its lag counts
     GeoPose gp;
     gp.t_ns = t_now;
     if (out) {
@@ -725,6 +719,7 @@ RunReport runLive(const RunOptions& o) {
         for (char c : sentences) report.nmea_sentences += c == '\n';
         ++report.nmea_epochs;
         if (gp.quality != NmeaQuality::kInvalid) ++report.geo_poses;
+        published = true;
       }
       if (out) nav_traj.write(tumLine(hil_clock ? hil_clock->toSeq(out->t_ns) : out->t_ns, out->state.T_W_B));
     }
@@ -735,11 +730,18 @@ RunReport runLive(const RunOptions& o) {
       udp->send(poseJson("nav", out->t_ns, t_utc, out->state, out->map_id, gp) + ",\"mode\":\"" + toString(m) +
                 "\",\"since_correction_s\":" + num(out->since_correction_s, 3) + "}");
       ++report.nav_published;
+      published = true;
+    }
+    if (published && out) {
+      const double lag_ms = static_cast<double>(monotonicNowNs() - out->t_ns) * 1e-6;
+      recent_nav_lag.add(lag_ms);
+      nav_lag.add(lag_ms);
     }
   };
 
   std::deque<StereoItem> pending;
-  TimeNs last_imu_ns = std::numeric_limits<TimeNs>::min();
+  TimeNs last_imu_ns = std::numeric_limits<TimeNs>::min();  // newest sample taken from the reader
+  TimeNs slam_imu_ns = std::numeric_limits<TimeNs>::min();  // newest sample the SLAM took (covers frames)
   const TimeNs health_period_ns = static_cast<TimeNs>(rc.publish.health_period_s * 1e9);
   TimeNs next_health = t_start + health_period_ns;
   constexpr TimeNs kImuWaitNs = 500'000'000;  // a frame not covered by IMU data after this is dropped
@@ -786,6 +788,7 @@ RunReport runLive(const RunOptions& o) {
     last_imu_ns = s.t_ns;
     // refused for room (counted in the SLAM queue's drops): the navigator still has it
     if (worker.addImu(imu::ImuSampled{s.t_ns, s.gyro_rad_s, s.accel_m_s2})) {
+      slam_imu_ns = s.t_ns;
       ++report.imu_samples;
       if (recorder) recorder->imu(imu::ImuSampled{recT(s.t_ns), s.gyro_rad_s, s.accel_m_s2});
     }
@@ -800,7 +803,7 @@ RunReport runLive(const RunOptions& o) {
     if (pending.size() > static_cast<std::size_t>(rc.queue.stereo)) {
       // drop the oldest (counted): waiting for IMU data that does not come, or the SLAM fell
       // behind the camera
-      const bool covered = last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= pending.front().images.t_ns;
+      const bool covered = slam_imu_ns != std::numeric_limits<TimeNs>::min() && slam_imu_ns >= pending.front().images.t_ns;
       if (covered) ++frames_dropped_stale;
       else ++report.frames_without_imu;
       pending.pop_front();
@@ -813,7 +816,8 @@ RunReport runLive(const RunOptions& o) {
   auto feedPending = [&](bool final) {
     while (!pending.empty()) {
       StereoItem& f = pending.front();
-      if (last_imu_ns != std::numeric_limits<TimeNs>::min() && last_imu_ns >= f.images.t_ns) {
+      // covered by samples the SLAM has (not ones it refused for room)
+      if (slam_imu_ns != std::numeric_limits<TimeNs>::min() && slam_imu_ns >= f.images.t_ns) {
         if (!worker.canTakeStereo()) {
           if (!final || worker.failed()) break;
           drainSlam();
@@ -968,6 +972,7 @@ RunReport runLive(const RunOptions& o) {
   report.latency_ms = percentiles(all_latency);
   report.nav_lag_ms = nav_lag.stats();
   report.slam_queue = worker.inputStats();
+  report.slam_outputs_lost = worker.outputsLost();
   {
     std::lock_guard<std::mutex> lock(stats_m);
     report.imu_driver = imu_stats;
@@ -994,6 +999,15 @@ RunReport runLive(const RunOptions& o) {
   report.clean_shutdown = closed;
   health_log.write(reportJson(report) + "\n");
   report.clean_shutdown = health_log.close() && closed;
+  if (slam_error && reader_error) {  // the reader's is rethrown; the SLAM's is not lost
+    try {
+      std::rethrow_exception(slam_error);
+    } catch (const std::exception& e) {
+      log.write(slam::JsonLine("slam_error").add("what", e.what()));
+    } catch (...) {
+      log.write(slam::JsonLine("slam_error").add("what", "unknown exception"));
+    }
+  }
   if (slam_error && !reader_error) {
     try {
       std::rethrow_exception(slam_error);

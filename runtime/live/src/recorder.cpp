@@ -304,7 +304,7 @@ void Recorder::run() {
   // Samples first (cheap lines, and the feed order), then one pair (the slow PNGs), again and
   // again; the CSV files are flushed after every round, so that a crash loses little. An
   // exception (out of memory) ends the recording, counted and logged, not the process; the
-  // queues are then drained unwritten, so that the SLAM thread never waits on them.
+  // queues are then drained unwritten, so that the live loop never waits on them.
   try {
     runLoop();
   } catch (const std::exception& e) {

@@ -8,8 +8,9 @@ SlamWorker::SlamWorker(slam::System& system, const Options& options)
     : slam_(system),
       o_(options),
       in_(options.capacity + options.max_stereo_in_flight, DropPolicy::kDropNewest),
-      // frames are at most the pairs in flight, fixes a few per frame; drained every loop
-      out_(options.capacity, DropPolicy::kDropNewest) {
+      // each input gives at most one output, and the caller drains them before handing over
+      // more than a queue's worth: this one never fills (lost() counts it if it did)
+      out_(options.capacity + options.max_stereo_in_flight, DropPolicy::kDropNewest) {
   slam_.on_frame = [this](const slam::FramePose& f) {
     out_.push(FrameDone{f, o_.geo ? slam_.geoReference() : std::nullopt});
   };
@@ -76,6 +77,7 @@ void SlamWorker::run() {
       }
     } catch (...) {
       error_ = std::current_exception();
+      stereo_in_flight_ = 0;  // a pair that threw is not in flight: the next one is refused (counted)
       failed_ = true;
       in_.close();
       return;

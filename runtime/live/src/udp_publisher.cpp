@@ -74,6 +74,11 @@ std::string num(double v, int decimals = 3) {
 }
 }  // namespace
 
+std::string percentilesJson(const Percentiles& p) {
+  return "{\"n\":" + std::to_string(p.n) + ",\"median\":" + num(p.median) + ",\"p99\":" + num(p.p99) +
+         ",\"max\":" + num(p.max) + "}";
+}
+
 std::string healthJson(const HealthSnapshot& h) {
   std::string s = "{\"type\":\"health\",\"t_ns\":" + std::to_string(h.t_ns) + ",\"mode\":\"" + h.mode +
                   "\",\"tracking\":\"" + h.tracking + "\",\"sensors\":{";
@@ -88,11 +93,8 @@ std::string healthJson(const HealthSnapshot& h) {
        ",\"map_resets\":" + std::to_string(h.map_resets) + ",\"gnss\":{\"fixes\":" + std::to_string(h.gnss_fixes) +
        ",\"rejected\":" + std::to_string(h.gnss_rejected) + ",\"attached\":" + std::to_string(h.gnss_attached) +
        ",\"factor_uses\":" + std::to_string(h.gnss_factor_uses) + ",\"geo_referenced\":" +
-       (h.geo_referenced ? "true" : "false") + "},\"latency_ms\":{\"n\":" + std::to_string(h.latency_ms.n) +
-       ",\"median\":" + num(h.latency_ms.median) + ",\"p99\":" + num(h.latency_ms.p99) + ",\"max\":" +
-       num(h.latency_ms.max) + "},\"nav_lag_ms\":{\"n\":" + std::to_string(h.nav_lag_ms.n) + ",\"median\":" +
-       num(h.nav_lag_ms.median) + ",\"p99\":" + num(h.nav_lag_ms.p99) + ",\"max\":" + num(h.nav_lag_ms.max) +
-       "},\"slam_backlog\":" + std::to_string(h.slam_backlog) + ",\"poses_published\":" + std::to_string(h.poses_published) +
+       (h.geo_referenced ? "true" : "false") + "},\"latency_ms\":" + percentilesJson(h.latency_ms) +
+       ",\"nav_lag_ms\":" + percentilesJson(h.nav_lag_ms) + ",\"slam_backlog\":" + std::to_string(h.slam_backlog) + ",\"poses_published\":" + std::to_string(h.poses_published) +
        ",\"nmea_sentences\":" + std::to_string(h.nmea_sentences) + ",\"udp_failed\":" + std::to_string(h.udp_failed) +
        ",\"cpu_s\":" + num(h.cpu_s, 2);
   if (!h.record_json.empty()) s += ",\"record\":" + h.record_json;

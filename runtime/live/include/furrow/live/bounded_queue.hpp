@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// A fixed-capacity multi-producer / multi-consumer queue for the hand-off from a device's
-/// reader thread to the SLAM thread. It never grows: when it is full, `push` applies the
-/// queue's drop policy and counts what it dropped.
+/// reader thread to the live loop (and from there to the SLAM thread). It never grows: when it
+/// is full, `push` applies the queue's drop policy and counts what it dropped.
 ///
 /// Drop policies:
 /// - `DropPolicy::kDropOldest` (default): the oldest queued item is discarded to make room for

@@ -6,7 +6,7 @@
 /// SLAM its input in time order (IMU samples as they come; GNSS fixes stamped on the monotonic
 /// clock from their UTC time; a stereo pair only once the IMU data covers its time); the SLAM
 /// on its own thread (slam_worker.hpp), so that tracking a frame never holds up the IMU-rate
-/// output; and the loop publishes every pose: NMEA 0183 (GGA/RMC/HDT) to a pty, device or file,
+/// output (in real-time mode; a deterministic run waits for a stalled SLAM); and the loop publishes every pose: NMEA 0183 (GGA/RMC/HDT) to a pty, device or file,
 /// JSON lines over UDP, trajectory.tum; plus a health line every `publish.health_period_s`.
 ///
 /// HIL mode (`RunOptions::hil_dir`) plays a generated sequence through the real drivers
@@ -96,7 +96,7 @@ struct RunReport {
   std::uint64_t nmea_dropped_bytes = 0;   ///< NMEA the pty/device consumer did not take (whole sentences)
   std::uint64_t udp_sent = 0, udp_failed = 0;  ///< UDP datagrams sent / failed
   std::uint64_t camera_errors = 0;        ///< camera read failures (retried with backoff, logged rate-limited)
-  /// Reader → SLAM queues at the end (after the shutdown drain: nothing left queued).
+  /// Reader → live-loop queues at the end (after the shutdown drain: nothing left queued).
   QueueStats imu_queue, gnss_queue, stereo_queue;
   Percentiles latency_ms;                 ///< exposure → publication over the whole run [ms]
   /// IMU sample stamp → publication of the navigator's pose for it (NMEA epoch or "nav" line),
@@ -105,6 +105,7 @@ struct RunReport {
   /// The hand-over to the SLAM thread (slam_worker.hpp): IMU samples, fixes and stereo pairs;
   /// `dropped`: refused when full (real-time mode only)
   QueueStats slam_queue;
+  std::uint64_t slam_outputs_lost = 0;    ///< frames / fix verdicts the SLAM thread could not hand back (0 expected)
   drivers::imu::Mpu9250Stats imu_driver;  ///< the MPU-9250 driver's counters
   std::uint64_t gnss_epochs = 0, gnss_checksum_failures = 0;  ///< the GNSS receiver's epochs / bad checksums
   std::uint64_t hil_gnss_epochs_written = 0;  ///< HIL: NMEA epochs the pty player wrote

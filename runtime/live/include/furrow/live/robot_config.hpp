@@ -24,7 +24,7 @@
 /// | `camera.sbs` | false | one side-by-side device (ZED) |
 /// | `camera.width`, `camera.height` | 1280, 720 | per eye [px] |
 /// | `camera.fps` | 15 | [Hz] |
-/// | `queue.imu`, `queue.gnss`, `queue.stereo` | 2000, 64, 4 | reader → SLAM queue capacities [items] (drop-oldest) |
+/// | `queue.imu`, `queue.gnss`, `queue.stereo` | 2000, 64, 4 | reader → live-loop queue capacities [items] (drop-oldest); `queue.imu + queue.gnss` also sizes the hand-over to the SLAM thread (slam_worker.hpp) |
 /// | `publish.nmea` | "" | "" none, "pty" a new pseudo-terminal (its slave path in OUT/nmea_pty), or a device / file path |
 /// | `publish.nmea_baud` | 0 | line speed when `publish.nmea` is a serial device [bit/s] (`drivers::io::kSupportedBauds`, or 0: keep the device's) |
 /// | `publish.nmea_talker` | GP | talker id of the sentences |
@@ -77,7 +77,7 @@ struct RobotConfig {
   } camera;  ///< the stereo camera
   struct Queues {
     int imu = 2000, gnss = 64, stereo = 4;  ///< capacities [items]
-  } queue;  ///< reader → SLAM queues (drop-oldest)
+  } queue;  ///< reader → live-loop queues (drop-oldest); imu + gnss: the SLAM thread's hand-over too
   struct Publish {
     std::string nmea;                        ///< "" none, "pty", or a device / file path
     int nmea_baud = 0;  ///< [bit/s], when `nmea` is a serial device (0: keep its speed; raw mode is set either way)

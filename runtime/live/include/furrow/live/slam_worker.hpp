@@ -3,7 +3,8 @@
 /// The SLAM on its own thread (furrow-run). The live loop hands the sensor data over in the
 /// order the SLAM is to be fed, through one FIFO, and goes on serving the navigator (the
 /// IMU-rate pose, NMEA, UDP) while a frame is tracked, instead of leaving the IMU samples of a
-/// frame's tracking time queued and publishing them in a burst after it. The tracked frames and
+/// frame's tracking time queued and publishing them in a burst after it (in real-time mode;
+/// a deterministic run may make the loop wait, below). The tracked frames and
 /// the outcome of each fix come back through a second FIFO, in the order they happened.
 ///
 /// `slam::System` is touched by the worker thread only (its front door is single-threaded);
@@ -17,6 +18,7 @@
 /// navigator has them all), and a deterministic one makes the caller wait (a deterministic run
 /// loses nothing, so that its recording replays to the same trajectory).
 #include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <exception>
 #include <mutex>
@@ -52,21 +54,23 @@ class SlamWorker {
 
   struct Options {
     std::size_t capacity = 4096;          ///< IMU samples and fixes waiting [inputs]
-    std::size_t max_stereo_in_flight = 1; ///< stereo pairs handed over and not yet tracked
+    std::size_t max_stereo_in_flight = 1; ///< stereo pairs handed over and not yet tracked [pairs]
     bool deterministic = false;           ///< a full queue makes the caller wait (see the file comment)
     bool geo = true;                      ///< take the geo-reference (false in vi mode)
   };
 
   /// Starts the thread. The system's `on_frame` is taken over (frames come back as outputs).
   SlamWorker(slam::System& system, const Options& options);
-  /// Stops without finishing the SLAM if finish() was not called.
+  /// Without finish() (an exception in the caller): lets the worker process what is queued
+  /// (at most one pair and `capacity` samples and fixes), joins it, and does not finish the SLAM.
   ~SlamWorker();
   SlamWorker(const SlamWorker&) = delete;
   SlamWorker& operator=(const SlamWorker&) = delete;
 
-  /// Hand-over (one caller thread). False: refused (queue full in real-time mode, or the worker
-  /// failed or finished).
+  /// Hand-over of an IMU sample or a fix (one caller thread, stamps in the SLAM's time base
+  /// [ns]). False: refused (queue full in real-time mode, or the worker failed or finished).
   bool addImu(const imu::ImuSampled& s);
+  /// As addImu.
   bool addGnss(const gnss::Fix& fix);
   /// Precondition: canTakeStereo(); then refused only when the worker failed or finished.
   bool addStereo(const slam::StereoImages& images);
@@ -83,7 +87,11 @@ class SlamWorker {
   /// The SLAM threw on the worker (it stopped taking inputs; finish() rethrows it).
   bool failed() const { return failed_.load(); }
 
+  /// The counters and geo-reference after the newest frame or fix the worker processed (after
+  /// finish(): the System's final ones). Any thread.
   Snapshot snapshot() const;
+  /// Outputs lost because the caller did not drain them (0 when it drains every turn).
+  std::uint64_t outputsLost() const { return out_.stats().dropped; }
   /// The hand-over queue's counters (IMU samples, fixes and pairs; `dropped`: refused for room).
   QueueStats inputStats() const;
 

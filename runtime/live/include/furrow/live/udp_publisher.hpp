@@ -47,6 +47,8 @@ struct Percentiles {
 };
 /// Nearest-rank percentiles of `v` (copied and sorted). n = 0 for an empty input.
 Percentiles percentiles(std::vector<double> v);
+/// {"n":..,"median":..,"p99":..,"max":..} with 3 decimals (null when not finite).
+std::string percentilesJson(const Percentiles& p);
 
 /// A fixed-size window of the latest values (latency from exposure to publication).
 class LatencyWindow {
