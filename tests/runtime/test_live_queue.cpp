@@ -79,6 +79,31 @@ TEST_CASE("BoundedQueue pop times out, and close wakes a waiting consumer", "[li
   CHECK(q.drained());
 }
 
+TEST_CASE("BoundedQueue waitBelow: room after a pop, a timeout when none comes, false once closed", "[live]") {
+  BoundedQueue<int> q(4, DropPolicy::kDropNewest);
+  for (int i = 0; i < 3; ++i) q.push(i);
+  CHECK(q.waitBelow(4, 0ms));       // room already
+  CHECK_FALSE(q.waitBelow(3, 20ms)); // nobody pops: times out
+  std::thread consumer([&] {
+    std::this_thread::sleep_for(30ms);
+    q.tryPop();
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  CHECK(q.waitBelow(3, 5s));  // woken by the pop, long before the timeout
+  CHECK(std::chrono::steady_clock::now() - t0 < 4s);
+  consumer.join();
+  CHECK(q.size() == 2);
+  std::thread closer([&] {
+    std::this_thread::sleep_for(30ms);
+    q.close();
+  });
+  const auto t1 = std::chrono::steady_clock::now();
+  CHECK_FALSE(q.waitBelow(1, 5s));  // no room will come: woken by close(), long before the timeout
+  CHECK(std::chrono::steady_clock::now() - t1 < 4s);
+  closer.join();
+  CHECK_FALSE(q.waitBelow(4, 0ms));  // closed: false even with room
+}
+
 TEST_CASE("BoundedQueue: items queued before close are still delivered", "[live]") {
   BoundedQueue<int> q(4);
   q.push(1);

@@ -125,6 +125,8 @@ TEST_CASE("SLAM worker: a SLAM that throws stops the worker; finish() rethrows, 
   slam::System sys(slamtest::rig(), o);
   SlamWorker::Options wo;
   wo.deterministic = true;
+  // 4: the caller waits for room (waitBelow) when the SLAM throws; the failing worker must wake it
+  wo.capacity = GENERATE(std::size_t{4096}, std::size_t{4});
   SlamWorker w(sys, wo);
   // after the worker took on_frame over, before any pair is handed (the queue orders the two)
   sys.on_frame = [](const slam::FramePose&) { throw std::runtime_error("tracking failed (test)"); };
@@ -144,6 +146,7 @@ TEST_CASE("SLAM worker: a SLAM that throws stops the worker; finish() rethrows, 
   for (int i = 0; i < 5000 && !w.failed(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   REQUIRE(w.failed());
   CHECK(pairs < 60);  // it failed at the first tracked frame, within the first seconds
+  if (wo.capacity == 4) CHECK(w.inputStats().high_water >= 4);  // the queue filled: the caller waited
   CHECK_FALSE(w.addImu(imu::ImuSampled{}));
   CHECK(w.canTakeStereo());  // the pair that threw is not left in flight
   CHECK_FALSE(w.addStereo(slam::StereoImages{}));

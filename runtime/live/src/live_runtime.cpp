@@ -999,20 +999,16 @@ RunReport runLive(const RunOptions& o) {
   report.clean_shutdown = closed;
   health_log.write(reportJson(report) + "\n");
   report.clean_shutdown = health_log.close() && closed;
-  if (slam_error && reader_error) {  // the reader's is rethrown; the SLAM's is not lost
+  if (slam_error) {
     try {
       std::rethrow_exception(slam_error);
     } catch (const std::exception& e) {
-      log.write(slam::JsonLine("slam_error").add("what", e.what()));
+      // beside a reader's error (rethrown below) the SLAM's is logged, not lost
+      if (reader_error) log.write(slam::JsonLine("slam_error").add("what", e.what()));
+      else throw Error(std::string("furrow-run: the SLAM failed: ") + e.what() + " (outputs were flushed up to that point)");
     } catch (...) {
-      log.write(slam::JsonLine("slam_error").add("what", "unknown exception"));
-    }
-  }
-  if (slam_error && !reader_error) {
-    try {
-      std::rethrow_exception(slam_error);
-    } catch (const std::exception& e) {
-      throw Error(std::string("furrow-run: the SLAM failed: ") + e.what() + " (outputs were flushed up to that point)");
+      if (reader_error) log.write(slam::JsonLine("slam_error").add("what", "unknown exception"));
+      else throw;
     }
   }
   if (reader_error) {

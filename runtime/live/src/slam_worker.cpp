@@ -9,7 +9,7 @@ SlamWorker::SlamWorker(slam::System& system, const Options& options)
       o_(options),
       in_(options.capacity + options.max_stereo_in_flight, DropPolicy::kDropNewest),
       // each input gives at most one output, and the caller drains them before handing over
-      // more than a queue's worth: this one never fills (lost() counts it if it did)
+      // more than a queue's worth: this one never fills (outputsLost() counts it if it did)
       out_(options.capacity + options.max_stereo_in_flight, DropPolicy::kDropNewest) {
   slam_.on_frame = [this](const slam::FramePose& f) {
     out_.push(FrameDone{f, o_.geo ? slam_.geoReference() : std::nullopt});
@@ -33,7 +33,8 @@ bool SlamWorker::hand(Input&& in, std::size_t limit) {
     }
     // A deterministic run loses nothing: wait for room (the worker is behind the sensors; the
     // queue holds seconds of IMU data, so this happens only when the SLAM stalls).
-    while (in_.size() >= limit && !failed_.load() && !in_.closed()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    // A failing worker closes the queue, which ends the wait (and the push below refuses).
+    while (!in_.waitBelow(limit, std::chrono::seconds(1)) && !in_.closed()) continue;
   }
   return in_.push(std::move(in)) == PushResult::kQueued;
 }

@@ -11,9 +11,10 @@
 /// - `DropPolicy::kDropNewest`: the new item is refused and the queue keeps its contents
 ///   (for streams where continuity of the oldest data matters more).
 /// Either way `push` never blocks, so a slow consumer can never stall a reader thread (and the
-/// device driver behind it, whose own buffers would then overflow).
+/// device driver behind it, whose own buffers would then overflow). A producer that must lose
+/// nothing (a deterministic run) waits for room first with `waitBelow`.
 ///
-/// Shutdown: `close()` wakes every waiting consumer; after it `push` refuses items (counted as
+/// Shutdown: `close()` wakes every waiting consumer (and producer in `waitBelow`); after it `push` refuses items (counted as
 /// `rejected_closed`, not as drops) and `pop` returns the items still queued, then nullopt.
 #include <chrono>
 #include <condition_variable>
@@ -94,6 +95,13 @@ class BoundedQueue {
     std::lock_guard<std::mutex> lock(m_);
     return takeLocked();
   }
+  /// Waits at most `timeout` until fewer than `n` items are queued. True: there is room; false:
+  /// timed out, or the queue is closed (close() wakes the waiter).
+  template <typename Rep, typename Period>
+  bool waitBelow(std::size_t n, std::chrono::duration<Rep, Period> timeout) {
+    std::unique_lock<std::mutex> lock(m_);
+    return room_cv_.wait_for(lock, timeout, [&] { return items_.size() < n || closed_; }) && !closed_;
+  }
   /// A copy of the oldest item, if any (does not remove it).
   std::optional<T> peek() const {
     std::lock_guard<std::mutex> lock(m_);
@@ -101,13 +109,14 @@ class BoundedQueue {
     return items_.front();
   }
 
-  /// Refuse further pushes and wake all waiting consumers.
+  /// Refuse further pushes and wake all waiting consumers (and producers in waitBelow).
   void close() {
     {
       std::lock_guard<std::mutex> lock(m_);
       closed_ = true;
     }
     cv_.notify_all();
+    room_cv_.notify_all();
   }
   bool closed() const {
     std::lock_guard<std::mutex> lock(m_);
@@ -138,13 +147,15 @@ class BoundedQueue {
     std::optional<T> out(std::move(items_.front()));
     items_.pop_front();
     ++stats_.popped;
+    room_cv_.notify_all();  // no system call without a waiter
     return out;
   }
 
   const std::size_t capacity_;
   const DropPolicy policy_;
   mutable std::mutex m_;
-  std::condition_variable cv_;
+  std::condition_variable cv_;       // an item or close(), for consumers
+  std::condition_variable room_cv_;  // a pop or close(), for waitBelow
   std::deque<T> items_;
   QueueStats stats_;
   bool closed_ = false;
