@@ -112,7 +112,7 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("scale_nan", "Camera.fps: 15", "Camera.fps: 15\nGNSS.drift_scale_per_sqrt_s: .nan")),
                     Catch::Contains("GNSS.drift_scale_per_sqrt_s"));
   // The gyro bias random walk the estimator assumes: a multiple (≥ 1) of the sensor's.
-  CHECK(slam::loadRigConfig(variant("gws_def", "Camera.fps: 15", "Camera.fps: 15")).gyro_walk_scale == 10.0);
+  CHECK_FALSE(slam::loadRigConfig(variant("gws_def", "Camera.fps: 15", "Camera.fps: 15")).gyro_walk_scale.has_value());
   CHECK(slam::loadRigConfig(variant("gws_1", "Camera.fps: 15", "Camera.fps: 15\nLocalBA.gyro_walk_scale: 1")).gyro_walk_scale == 1.0);
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("gws_bad", "Camera.fps: 15", "Camera.fps: 15\nLocalBA.gyro_walk_scale: 0.5")),
                     Catch::Contains("LocalBA.gyro_walk_scale"));

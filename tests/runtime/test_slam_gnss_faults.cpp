@@ -5,15 +5,17 @@
 // without the bias state. Each case asserts its defined behaviour
 // through System::stats() and that the map is not corrupted: every pose finite, no reset, the
 // ATE within kAteMarginM of the stereo-inertial run on the same input, and (for the faults
-// after the alignment) positions within a bound of the fault-free tight run.
+// after the alignment) positions within a bound of the fault-free tight run. Also: the gyro
+// bias walk the estimator assumes changes with the alignment (LocalBA.gyro_walk_scale).
 //
-// Measured (RelWithDebInfo -O2, x86-64, session 10: LocalBA.gyro_walk_scale 10 as default):
+// Measured (RelWithDebInfo -O2, x86-64, session 10: LocalBA.gyro_walk_scale 10 all along; since
+// session 14 the tight runs use ×5 from the alignment on, so their figures differ from then):
 // IMU initialised 3.4 s in, aligned 7.8 s in; ATE vi 0.0122 m, tight 0.0258 m; slow 1 m offset:
 // the map moves 0.154 m without the bias state, 0.033 m with it. Session 9 (walk scale 1): ATE
 // vi 0.0085 m, tight 0.026 m; 300 m
 // jump: positions within 4.2 mm of the fault-free run, ATE 0.030 m. Session 8 (filter without
 // a mean): bad covariances ATE 0.011 m; RTK fixed 5 m off for 10 s (50 fixes): within 0.096 m,
-// ATE 0.0067 m. The file takes about 45 s of CPU.
+// ATE 0.0067 m. The file takes about 110 s of CPU.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -291,6 +293,24 @@ TEST_CASE("GNSS faults: tight mode without any fix is the stereo-inertial run", 
   CHECK(f.run.stats.gnss_factor_uses == 0);
   CHECK_FALSE(f.run.geo.has_value());
   CHECK(sameTrajectory(f.run.traj, viRun().run.traj));
+}
+
+TEST_CASE("GNSS faults: the gyro walk is x10 until the map is geo-referenced, x5 after (a given scale holds throughout)",
+          "[slam][gnss][config]") {
+  const auto scale = [](double k) { return [k](slam::RigConfig& c) { c.gyro_walk_scale = k; }; };
+  const FaultRun& tight = cleanTightRun();
+  REQUIRE(tight.aligned_t_ns.has_value());
+  const FaultRun tight10 = runWith(slam::FusionMode::kTight, {}, std::numeric_limits<TimeNs>::max(), scale(10.0));
+  REQUIRE(tight10.run.traj.size() == tight.run.traj.size());
+  // Bit-identical until the alignment (both ×10), then the geo-referenced map's ×5 takes over.
+  std::size_t first_diff = tight.run.traj.size();
+  for (std::size_t i = 0; i < tight.run.traj.size() && first_diff == tight.run.traj.size(); ++i)
+    if (tight.run.traj[i].state.T_W_B.translation() != tight10.run.traj[i].state.T_W_B.translation()) first_diff = i;
+  REQUIRE(first_diff < tight.run.traj.size());
+  CHECK(tight.run.traj[first_diff].t_ns >= *tight.aligned_t_ns);
+  CHECK(tight.run.traj[first_diff].t_ns < *tight.aligned_t_ns + 3'000'000'000LL);
+  // vi mode never geo-references: its default is ×10 all along.
+  CHECK(sameTrajectory(viRun().run.traj, runWith(slam::FusionMode::kVi, {}, std::numeric_limits<TimeNs>::max(), scale(10.0)).run.traj));
 }
 
 TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map holds", "[slam][gnss][bad-input]") {

@@ -214,6 +214,7 @@ void GnssFusion::tryAlign(const Map& m) {
   if (opt_.origin_from_alignment) s.p_W_A0 = a.T_W_A0.translation();
   if (s.aligned) return;  // a refit: logged above
   s.aligned = true;
+  ctx_.geo_map_id = m.id;  // the estimator's bias walk for a geo-referenced map (slam_context.hpp)
   ctx_.log_line(JsonLine("gnss_aligned").add("map", m.id).add("pairs", a.n_used).add("rms_m", a.rms_m)
                     .add("yaw_std_deg", a.yaw_std_deg).add("horizontal_spread_m", a.horizontal_spread_m));
 }

@@ -414,6 +414,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
                     Mat3<double>::Identity() / tu.init_accel_prior_sigma[k]);
   }
   int inertial_factors = 0;
+  const imu::ImuNoise<double>& noise = ctx_.imuNoise(map_id);
   for (std::size_t s = 0; s < ns; ++s) {
     if (!slots[s].free || !slots[s].pre) continue;
     const auto prev = slot_of.find(slots[s].id - 1);
@@ -425,7 +426,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       P.addResidual(std::move(r), {b_pose[i], b_v[i], b_bg[i], b_ba[i], b_pose[s], b_v[s]}, L);
       ++inertial_factors;
       if (!shared_bias) {
-        residuals::BiasRandomWalkResidual<double> rw(ctx_.rig.imu_noise, std::max(1e-3, slots[s].pre->dtSeconds()));
+        residuals::BiasRandomWalkResidual<double> rw(noise, std::max(1e-3, slots[s].pre->dtSeconds()));
         const Mat6<double> Lb = rw.sqrtInformation();
         P.addResidual(std::move(rw), {b_bg[i], b_ba[i], b_bg[s], b_ba[s]}, Lb);
       }

@@ -1,6 +1,7 @@
 #pragma once
 // What tracking and local mapping share (internal to furrow_slam): the rig, the options, the
 // run log and the atlas of maps behind one mutex.
+#include <atomic>
 #include <memory>
 #include <mutex>
 #include <vector>
@@ -72,14 +73,24 @@ struct Context {
   std::mutex mutex;  // guards maps
   std::vector<std::unique_ptr<Map>> maps;
 
+  // The IMU noise the estimator assumes: the sensor's with the gyro bias walk scaled
+  // (LocalBA.gyro_walk_scale, config.hpp): rig.imu_noise by default, imu_noise_geo in the map
+  // that the tight mode's GNSS alignment geo-referenced (geo_map_id, set by GnssFusion; the
+  // fixes hold that map's yaw from then on, through an outage too). Read them through imuNoise.
+  imu::ImuNoise<double> imu_noise_geo;
+  std::atomic<int> geo_map_id{-1};
+
   Context(const RigConfig& r, const SystemOptions& o, RunLog* l)
       : rig(r), options(o), log(l),
         cam(r.left.fx, r.left.fy, r.left.cx, r.left.cy, r.baseline_m, r.width, r.height, 0.1),
         T_B_C(r.T_B_C), T_C_B(r.T_B_C.inverse()), gravity_W(0, 0, -r.gravity_mps2),
-        th_depth_m(r.th_depth_baselines * r.baseline_m) {
-    // The bias random walk the estimator assumes (LocalBA.gyro_walk_scale, config.hpp).
-    rig.imu_noise.gyro_random_walk *= r.gyro_walk_scale;
+        th_depth_m(r.th_depth_baselines * r.baseline_m), imu_noise_geo(r.imu_noise) {
+    rig.imu_noise.gyro_random_walk *= r.gyro_walk_scale.value_or(RigConfig::kGyroWalkScaleVi);
+    imu_noise_geo.gyro_random_walk *= r.gyro_walk_scale.value_or(RigConfig::kGyroWalkScaleGeo);
   }
+
+  /// The IMU noise the estimator assumes in map `map_id` (see imu_noise_geo).
+  const imu::ImuNoise<double>& imuNoise(int map_id) const { return map_id == geo_map_id.load() ? imu_noise_geo : rig.imu_noise; }
 
   void log_line(const JsonLine& l) {
     if (log) log->write(l);

@@ -128,7 +128,7 @@ int Tracker::matchByProjection(const FrameState& f, const std::vector<Candidate>
 }
 
 int Tracker::optimizeFrame(FrameState& f, const NavStated& ref, const imu::ImuPreintegration<double>* pre,
-                           const std::vector<Candidate>& cands, bool stationary) {
+                           const imu::ImuNoise<double>& noise, const std::vector<Candidate>& cands, bool stationary) {
   using solver::Loss;
   const Tuning& tu = ctx_.tuning;
   std::unordered_map<int, int> cand_of;
@@ -153,7 +153,7 @@ int Tracker::optimizeFrame(FrameState& f, const NavStated& ref, const imu::ImuPr
       residuals::InertialResidual<double> res(*pre, ctx_.gravity_W);
       const Mat9<double> L = res.sqrtInformation();
       P.addResidual(std::move(res), {rb_pose, rb_v, rb_bg, rb_ba, b_pose, b_v}, L);
-      residuals::BiasRandomWalkResidual<double> rw(ctx_.rig.imu_noise, std::max(1e-3, pre->dtSeconds()));
+      residuals::BiasRandomWalkResidual<double> rw(noise, std::max(1e-3, pre->dtSeconds()));
       const Mat6<double> Lb = rw.sqrtInformation();
       P.addResidual(std::move(rw), {rb_bg, rb_ba, b_bg, b_ba}, Lb);
       inertial = true;
@@ -327,6 +327,8 @@ void Tracker::insertKeyframe(FrameState& f, bool stationary) {
     map_id = m.id;
   }
   last_kf_ = kf_id;
+  // (the bias walk in a preintegration's noise() is not the map's: the walk factors take
+  // ctx_.imuNoise(map id))
   pre_kf_.emplace(ctx_.rig.imu_noise, f.state.b_g, f.state.b_a, f.t_ns);
   ctx_.log_line(JsonLine("keyframe").add("t_ns", static_cast<std::int64_t>(f.t_ns)).add("map", map_id)
                     .add("kf", kf_id).add("new_points", created).add("tracked", kf_id == 0 ? 0 : ref_kf_points_));
@@ -411,11 +413,12 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     NavStated ref = last_.state;
     const imu::ImuPreintegration<double>* pre = &*pre_frame_;
     std::vector<Candidate> cands;
-    int imu_stage = 0;
+    int imu_stage = 0, map_id = 0;
     {
       std::lock_guard<std::mutex> lock(ctx_.mutex);
       const Map& m = *ctx_.maps.back();
       imu_stage = m.imu_stage;
+      map_id = m.id;
       if (m.version != map_version_seen_ && last_kf_ >= 0 && pre_kf_ && state_ == TrackingState::kOk) {
         ref = m.kfs[last_kf_].state;
         const Vec3<double> dbg = ref.b_g - pre_kf_->biasGyro(), dba = ref.b_a - pre_kf_->biasAccel();
@@ -457,13 +460,14 @@ FramePose Tracker::track(const StereoImages& images, const std::vector<imu::ImuS
     // Before the IMU is initialised its biases are unknown: tracking is visual (ORB-SLAM3),
     // the IMU only predicts.
     const imu::ImuPreintegration<double>* pre_opt = imu_stage > 0 ? pre : nullptr;
-    inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
+    const imu::ImuNoise<double>& noise = ctx_.imuNoise(map_id);
+    inliers = optimizeFrame(f, ref, pre_opt, noise, cands, stationary);
     // After a gap the wide radius finds few unambiguous matches in repeated crop texture; a pose
     // refined from a handful of them (with the IMU factor) is close enough for the narrow
     // second search, which finds the rest.
     if (inliers >= (after_gap && pre_opt ? tu.gap_refine_inliers : tu.min_inliers)) {
       matched += matchByProjection(f, cands, tu.radius_second_px, f.mp, dist);
-      inliers = optimizeFrame(f, ref, pre_opt, cands, stationary);
+      inliers = optimizeFrame(f, ref, pre_opt, noise, cands, stationary);
     }
     const int needed = was_ok ? tu.min_inliers : tu.recover_inliers;
     if (inliers >= needed) {

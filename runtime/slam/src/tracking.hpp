@@ -46,7 +46,7 @@ class Tracker {
                         std::vector<int>& mp, std::vector<int>& dist) const;
   // Motion-only optimisation; returns the number of inliers and clears outlier matches.
   int optimizeFrame(FrameState& f, const NavStated& ref, const imu::ImuPreintegration<double>* pre,
-                    const std::vector<Candidate>& cands, bool stationary);
+                    const imu::ImuNoise<double>& noise, const std::vector<Candidate>& cands, bool stationary);
   bool needKeyframe(const FrameState& f, int inliers, bool stationary, const Map& map) const;
   void insertKeyframe(FrameState& f, bool stationary);
   double medianFlow(const FrameState& f) const;

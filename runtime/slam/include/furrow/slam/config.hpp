@@ -53,7 +53,7 @@
 /// | `Clock.gnss_offset_ns` | ns | 0 | GNSS stamp minus IMU-clock time, e.g. latency (subtracted) |
 /// | `LocalBA.window` | keyframes | 10 | keyframes optimised in the local inertial BA |
 /// | `LocalBA.iterations` | – | 10 | LM iterations of the local BA |
-/// | `LocalBA.gyro_walk_scale` | – | 10 | the gyro bias random walk the estimator assumes, as a multiple of `IMU.GyroWalk` (the sensor's); see RigConfig::gyro_walk_scale |
+/// | `LocalBA.gyro_walk_scale` | – | 10; 5 in a map once tight GNSS has aligned it | the gyro bias random walk the estimator assumes, as a multiple of `IMU.GyroWalk` (the sensor's); given, it holds in every map and mode; see RigConfig::gyro_walk_scale |
 /// | `Viewer.*`, `File.version`, `System.*` | – | – | accepted and ignored (ORB-SLAM3 files) |
 
 #include <filesystem>
@@ -133,12 +133,20 @@ struct RigConfig {
   int local_ba_window = 10;
   int local_ba_iterations = 10;
   /// The gyro bias random walk the local BA and tracking assume is `imu_noise.gyro_random_walk`
-  /// times this (`LocalBA.gyro_walk_scale`). Each local BA sees a few seconds in which a field's
-  /// straight rows observe the gyro's z bias weakly, and ties the window's biases to the fixed
-  /// anchor's under the random walk: with the sensor's own walk the estimate lags the true bias
-  /// by about 1 mrad/s (measured on gnss_conventional_01: a yaw ramp of 1 mrad/s, issue 7 note,
-  /// session 10); ×10 lets each window move it.
-  double gyro_walk_scale = 10.0;
+  /// times this (`LocalBA.gyro_walk_scale`, in every map and mode when given). Unset, it is
+  /// kGyroWalkScaleVi, and kGyroWalkScaleGeo in a map that tight mode's GNSS alignment has
+  /// geo-referenced. Each local BA sees a few seconds in which a field's straight rows observe
+  /// the gyro's z bias weakly, and ties the window's biases to the fixed anchor's under the
+  /// random walk: with the sensor's own walk the estimate lags the true bias by about 1 mrad/s
+  /// (measured on gnss_conventional_01: a yaw ramp of 1 mrad/s, issue 7 note, session 10); ×10
+  /// lets each window move it. Once the fixes observe the map's position and, through its path,
+  /// its yaw, half that freedom is enough: ×5 there, which lowers the tight ATE on 7 of the 10
+  /// generated sequences of issue 7's tables (rosario_like_02 0.064 → 0.057 m; the largest
+  /// increase, rosario_like_05, 0.0365 → 0.0377 m; issue 8 note, session 14), while vi mode,
+  /// and tight mode before the alignment or without fixes, stays the stereo-inertial run.
+  std::optional<double> gyro_walk_scale;
+  static constexpr double kGyroWalkScaleVi = 10.0;
+  static constexpr double kGyroWalkScaleGeo = 5.0;
 };
 
 /// Reads and validates a rig YAML file (see the key table above).
