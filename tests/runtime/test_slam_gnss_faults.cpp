@@ -310,7 +310,8 @@ TEST_CASE("GNSS faults: the gyro walk is x10 until the map is geo-referenced, x5
   CHECK(tight.run.traj[first_diff].t_ns >= *tight.aligned_t_ns);
   CHECK(tight.run.traj[first_diff].t_ns < *tight.aligned_t_ns + 3'000'000'000LL);
   // vi mode never geo-references: its default is ×10 all along.
-  CHECK(sameTrajectory(viRun().run.traj, runWith(slam::FusionMode::kVi, {}, std::numeric_limits<TimeNs>::max(), scale(10.0)).run.traj));
+  const FaultRun vi10 = runWith(slam::FusionMode::kVi, {}, std::numeric_limits<TimeNs>::max(), scale(10.0));
+  CHECK(sameTrajectory(viRun().run.traj, vi10.run.traj));
 }
 
 TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map holds", "[slam][gnss][bad-input]") {

@@ -75,8 +75,9 @@ struct Context {
 
   // The IMU noise the estimator assumes: the sensor's with the gyro bias walk scaled
   // (LocalBA.gyro_walk_scale, config.hpp): rig.imu_noise by default, imu_noise_geo in the map
-  // that the tight mode's GNSS alignment geo-referenced (geo_map_id, set by GnssFusion; the
-  // fixes hold that map's yaw from then on, through an outage too). Read them through imuNoise.
+  // that tight mode's GNSS alignment geo-referenced (geo_map_id, set by GnssFusion; the map
+  // keeps it through a GNSS outage, and the new map of a reset starts at the default). Read
+  // them through imuNoise.
   imu::ImuNoise<double> imu_noise_geo;
   std::atomic<int> geo_map_id{-1};
 
@@ -90,7 +91,9 @@ struct Context {
   }
 
   /// The IMU noise the estimator assumes in map `map_id` (see imu_noise_geo).
-  const imu::ImuNoise<double>& imuNoise(int map_id) const { return map_id == geo_map_id.load() ? imu_noise_geo : rig.imu_noise; }
+  const imu::ImuNoise<double>& imuNoise(int map_id) const {
+    return map_id == geo_map_id.load() ? imu_noise_geo : rig.imu_noise;
+  }
 
   void log_line(const JsonLine& l) {
     if (log) log->write(l);

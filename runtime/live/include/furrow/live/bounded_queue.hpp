@@ -14,8 +14,9 @@
 /// device driver behind it, whose own buffers would then overflow). A producer that must lose
 /// nothing (a deterministic run) waits for room first with `waitBelow`.
 ///
-/// Shutdown: `close()` wakes every waiting consumer (and producer in `waitBelow`); after it `push` refuses items (counted as
-/// `rejected_closed`, not as drops) and `pop` returns the items still queued, then nullopt.
+/// Shutdown: `close()` wakes every waiting consumer (and producer in `waitBelow`); after it
+/// `push` refuses items (counted as `rejected_closed`, not as drops) and `pop` returns the items
+/// still queued, then nullopt.
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>

@@ -140,10 +140,11 @@ struct RigConfig {
   /// random walk: with the sensor's own walk the estimate lags the true bias by about 1 mrad/s
   /// (measured on gnss_conventional_01: a yaw ramp of 1 mrad/s, issue 7 note, session 10); ×10
   /// lets each window move it. Once the fixes observe the map's position and, through its path,
-  /// its yaw, half that freedom is enough: ×5 there, which lowers the tight ATE on 7 of the 10
-  /// generated sequences of issue 7's tables (rosario_like_02 0.064 → 0.057 m; the largest
-  /// increase, rosario_like_05, 0.0365 → 0.0377 m; issue 8 note, session 14), while vi mode,
-  /// and tight mode before the alignment or without fixes, stays the stereo-inertial run.
+  /// its yaw, half that freedom is enough: ×5 there, which lowers the tight ATE on 6 of the 10
+  /// generated sequences of issue 7's tables and leaves one equal (rosario_like_02 0.064 →
+  /// 0.057 m; the largest relative increase, rosario_like_05, 0.0365 → 0.0377 m; issue 8 note,
+  /// session 14), while vi mode, and tight mode before the alignment or without fixes, stays
+  /// the stereo-inertial run.
   std::optional<double> gyro_walk_scale;
   static constexpr double kGyroWalkScaleVi = 10.0;
   static constexpr double kGyroWalkScaleGeo = 5.0;
