@@ -303,12 +303,13 @@ TEST_CASE("GNSS faults: the gyro walk is x10 until the map is geo-referenced, x5
   const FaultRun tight10 = runWith(slam::FusionMode::kTight, {}, std::numeric_limits<TimeNs>::max(), scale(10.0));
   REQUIRE(tight10.run.traj.size() == tight.run.traj.size());
   // Bit-identical until the alignment (both ×10), then the geo-referenced map's ×5 takes over.
-  std::size_t first_diff = tight.run.traj.size();
-  for (std::size_t i = 0; i < tight.run.traj.size() && first_diff == tight.run.traj.size(); ++i)
-    if (tight.run.traj[i].state.T_W_B.translation() != tight10.run.traj[i].state.T_W_B.translation()) first_diff = i;
-  REQUIRE(first_diff < tight.run.traj.size());
-  CHECK(tight.run.traj[first_diff].t_ns >= *tight.aligned_t_ns);
-  CHECK(tight.run.traj[first_diff].t_ns < *tight.aligned_t_ns + 3'000'000'000LL);
+  const auto same_position = [](const slam::FramePose& a, const slam::FramePose& b) {
+    return a.state.T_W_B.translation() == b.state.T_W_B.translation();
+  };
+  const auto diff = std::mismatch(tight.run.traj.begin(), tight.run.traj.end(), tight10.run.traj.begin(), same_position);
+  REQUIRE(diff.first != tight.run.traj.end());
+  CHECK(diff.first->t_ns >= *tight.aligned_t_ns);
+  CHECK(diff.first->t_ns < *tight.aligned_t_ns + 3'000'000'000LL);
   // vi mode never geo-references: its default is ×10 all along.
   const FaultRun vi10 = runWith(slam::FusionMode::kVi, {}, std::numeric_limits<TimeNs>::max(), scale(10.0));
   CHECK(sameTrajectory(viRun().run.traj, vi10.run.traj));

@@ -156,7 +156,7 @@ RigConfig loadRigConfig(const fs::path& file) {
   cfg.local_ba_window = k.integer("LocalBA.window", 10, 2, 25);
   cfg.local_ba_iterations = k.integer("LocalBA.iterations", 10, 1, 100);
   if (k.has("LocalBA.gyro_walk_scale"))
-    cfg.gyro_walk_scale = k.number("LocalBA.gyro_walk_scale", RigConfig::kGyroWalkScaleVi, 1.0, 100.0, "");
+    cfg.gyro_walk_scale = k.number("LocalBA.gyro_walk_scale", std::nullopt, 1.0, 100.0, "");
 
   k.rejectUnknown(orbSlam3Key);
   return cfg;
