@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# What a GNSS outage costs the tight fusion, offline and over several sequences: for each
-# generated sequence, furrow-slam --mode tight --deterministic on its fixes (fault-free) and on
+# What a GNSS outage costs the tight fusion, over several sequences: for each generated
+# sequence, furrow-slam --mode tight --deterministic on its fixes (fault-free) and on
 # the same fixes with an outage cut out (none with AT <= t - t0 < AT+FOR, t0 the sequence's
 # first ground-truth stamp), and the ratio of the two online ATEs (trajectory.tum, SE(3)
 # alignment by furrow-eval). Issue 8's fault goal asks for <= 1.25 with all its faults in real
@@ -12,7 +12,7 @@
 #
 # Defaults: build/ , /tmp/furrow-gnss-outage, an outage of 30 s from 80 s, the six
 # rosario_like sequences at full length. --config-set (repeatable) overrides a key of the
-# sequences' furrow.yaml in both runs. Prints one line per sequence and the mean ratio.
+# sequences' furrow.yaml in both runs. Prints one line per sequence, the mean and the worst ratio.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 build="$here/build"; work=/tmp/furrow-gnss-outage; gap=80:30; duration=""; sets=()
@@ -39,8 +39,11 @@ printf "%-18s %10s %10s %7s %8s\n" sequence clean_ate_m gap_ate_m ratio fixes_cu
 ratios=()
 for seq in $sequences; do
   dir="$work/seq/$seq${duration:+_${duration}s}"
-  if [[ ! -f $dir/furrow.yaml ]]; then
+  # furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
+  if [[ ! -f $dir/.complete ]]; then
+    rm -rf "$dir"
     "$sim" --scenario "$here/configs/sim/$seq.yaml" ${duration:+--duration $duration} --out "$dir" > "$work/sim_$seq.log"
+    touch "$dir/.complete"
   fi
   cfg="$work/$seq.yaml"; cp "$dir/furrow.yaml" "$cfg"
   for kv in "${sets[@]}"; do
@@ -48,7 +51,7 @@ for seq in $sequences; do
   done
   # The sequence's start: the first ground-truth stamp [s], to whole nanoseconds.
   t0_ns=$(awk '!/^#/ && NF { split($1, s, "."); printf "%s%s\n", s[1], substr(s[2] "000000000", 1, 9); exit }' "$dir/groundtruth.tum")
-  awk -F, -v a="$((t0_ns + at * 1000000000))" -v b="$((t0_ns + (at + for_s) * 1000000000))" \
+  awk -F, -v a="$((10#$t0_ns + at * 1000000000))" -v b="$((10#$t0_ns + (at + for_s) * 1000000000))" \
     '/^#/ || $1 < a || $1 >= b' "$dir/gnss.csv" > "$work/${seq}_gap_gnss.csv"
   cut=$(( $(awk '!/^#/' "$dir/gnss.csv" | wc -l) - $(awk '!/^#/' "$work/${seq}_gap_gnss.csv" | wc -l) ))
   for run in clean gap; do
@@ -62,6 +65,7 @@ for seq in $sequences; do
   r=$(python3 -c "print('%.3f' % ($b / $a))"); ratios+=("$r")
   printf "%-18s %10s %10s %7s %8s\n" "$seq" "$a" "$b" "$r" "$cut"
 done
+(( ${#ratios[@]} > 0 )) || { echo "gnss_outage.sh: no sequence given" >&2; exit 2; }
 python3 - "$at" "$for_s" "${ratios[@]}" <<'PY'
 import sys
 at, for_s, r = sys.argv[1], sys.argv[2], [float(x) for x in sys.argv[3:]]
