@@ -5,14 +5,17 @@
 # first ground-truth stamp), and the ratio of the two online ATEs (trajectory.tum, SE(3)
 # alignment by furrow-eval). Issue 8's fault goal asks for <= 1.25 with all its faults in real
 # time (bench/live/hil_faults.sh, one sequence); this is the GNSS outage alone, deterministic, so
-# a change can be judged over more than one sequence. A benchmark, not a test.
+# a change can be judged over more than one sequence. Also how the gap run recovers (furrow-eval
+# recovery: seconds after the outage until its error is back within 1.25 x its level before the
+# outage + 2 cm for 5 s, and its peak error). A benchmark, not a test.
 #
 #   bench/slam/gnss_outage.sh [--build DIR] [--work DIR] [--gap AT:FOR] [--duration S]
 #                             [--config-set "KEY: VALUE"] [--sequences "rosario_like_01 ..."]
 #
 # Defaults: build/ , /tmp/furrow-gnss-outage, an outage of 30 s from 80 s, the six
 # rosario_like sequences at full length. --config-set (repeatable) overrides a key of the
-# sequences' furrow.yaml in both runs. Prints one line per sequence, the mean and the worst ratio.
+# sequences' furrow.yaml in both runs. Prints one line per sequence, the mean and the worst ratio
+# and recovery time.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
 build="$here/build"; work=/tmp/furrow-gnss-outage; gap=80:30; duration=""; sets=()
@@ -25,7 +28,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=$2; shift 2 ;;
     --config-set) sets+=("$2"); shift 2 ;;
     --sequences) sequences=$2; shift 2 ;;
-    -h|--help) sed -n 2,15p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,18p "$0"; exit 0 ;;
     *) echo "gnss_outage.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -35,8 +38,8 @@ sim="$build/runtime/sim/furrow-sim"; slam="$build/runtime/slam/furrow-slam"; ev=
 for b in "$sim" "$slam" "$ev"; do [[ -x $b ]] || { echo "gnss_outage.sh: $b not built" >&2; exit 2; }; done
 mkdir -p "$work"
 ate() { "$ev" ape --ref "$1" --est "$2" --json | python3 -c 'import json,sys; print("%.4f" % json.load(sys.stdin)["rmse"])'; }
-printf "%-18s %10s %10s %7s %8s\n" sequence clean_ate_m gap_ate_m ratio fixes_cut
-ratios=()
+printf "%-18s %10s %10s %7s %8s %8s %11s\n" sequence clean_ate_m gap_ate_m ratio fixes_cut peak_m recovery_s
+ratios=(); recoveries=()
 for seq in $sequences; do
   dir="$work/seq/$seq${duration:+_${duration}s}"
   # furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
@@ -63,11 +66,18 @@ for seq in $sequences; do
   a=$(ate "$dir/groundtruth.tum" "$work/runs/$seq/clean/trajectory.tum")
   b=$(ate "$dir/groundtruth.tum" "$work/runs/$seq/gap/trajectory.tum")
   r=$(python3 -c "print('%.3f' % ($b / $a))"); ratios+=("$r")
-  printf "%-18s %10s %10s %7s %8s\n" "$seq" "$a" "$b" "$r" "$cut"
+  read -r peak rec < <("$ev" recovery --ref "$dir/groundtruth.tum" --est "$work/runs/$seq/gap/trajectory.tum" \
+    --outage "$at:$for_s" --json | python3 -c 'import json,sys; o = json.load(sys.stdin)["outages"][0]
+print("%.4f %s" % (o["peak_m"], "%.1f" % o["recovery_s"] if o["recovered"] else "none"))')
+  recoveries+=("$rec")
+  printf "%-18s %10s %10s %7s %8s %8s %11s\n" "$seq" "$a" "$b" "$r" "$cut" "$peak" "$rec"
 done
 (( ${#ratios[@]} > 0 )) || { echo "gnss_outage.sh: no sequence given" >&2; exit 2; }
-python3 - "$at" "$for_s" "${ratios[@]}" <<'PY'
+python3 - "$at" "$for_s" "${ratios[*]}" "${recoveries[*]}" <<'PY'
 import sys
-at, for_s, r = sys.argv[1], sys.argv[2], [float(x) for x in sys.argv[3:]]
-print("outage of %s s from %s s: mean ratio %.3f, worst %.3f" % (for_s, at, sum(r) / len(r), max(r)))
+at, for_s = sys.argv[1], sys.argv[2]
+r = [float(x) for x in sys.argv[3].split()]
+rec = sys.argv[4].split()
+worst = "none (not recovered in %d run(s))" % rec.count("none") if "none" in rec else "%.1f s" % max(map(float, rec))
+print("outage of %s s from %s s: mean ratio %.3f, worst %.3f; worst recovery %s" % (for_s, at, sum(r) / len(r), max(r), worst))
 PY

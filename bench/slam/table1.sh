@@ -8,8 +8,11 @@
 # of every frame, which also uses later fixes). Also the raw error of the GNSS
 # fixes themselves (gnss.csv vs the RTK-free truth) and a smoothness figure (RMS of the second
 # difference of position) per run, and a top-view figure per sequence (WORK/fig_SEQ.{svg,png}:
-# truth, vi, loose, tight; the paper's Figures 7 and 9). A benchmark, not a test: it takes
-# hours at full length.
+# truth, vi, loose, tight; the paper's Figures 7 and 9). On sequences whose fixes have
+# dropouts (gaps over 5 s in gnss.csv, the conventional set), also each loose and tight run's
+# recovery after each dropout (furrow-eval recovery: seconds until its error is back within
+# 1.25 x its level before the dropout + 2 cm for 5 s; WORK/recovery.csv). A benchmark, not a
+# test: it takes hours at full length.
 #
 #   bench/slam/table1.sh [--build DIR] [--work DIR] [--runs N] [--duration S] [--realtime]
 #                        [--sequences "rosario_like_01 rosario_like_02 ..."]
@@ -28,7 +31,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=$2; shift 2 ;;
     --realtime) mode_flag="--realtime"; shift ;;
     --sequences) sequences=$2; shift 2 ;;
-    -h|--help) sed -n 2,18p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,21p "$0"; exit 0 ;;
     *) echo "table1.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -39,10 +42,15 @@ results="$work/results.csv"; extra="$work/extra.csv"
 echo "method,sequence,ate_m" > "$results"
 offline="$work/results_offline.csv"; echo "method,sequence,ate_m" > "$offline"
 echo "method,sequence,run,ate_m,smoothness_m,wall_s,gnss_attached" > "$extra"
+recovery="$work/recovery.csv"; echo "method,sequence,run,from_s,for_s,level_m,peak_m,recovery_s" > "$recovery"
+: > "$work/gnss_raw.txt"
 for seq in $sequences; do
   dir="$work/seq/$seq${duration:+_${duration}s}"
-  if [[ ! -f $dir/furrow.yaml ]]; then
+  # furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
+  if [[ ! -f $dir/.complete ]]; then
+    rm -rf "$dir"
     "$sim" --scenario "$here/configs/sim/$seq.yaml" ${duration:+--duration $duration} --out "$dir" >/dev/null
+    touch "$dir/.complete"
   fi
   for mode in vi loose tight; do
     for ((r = 1; r <= runs; r++)); do
@@ -66,6 +74,15 @@ PY
                   python3 -c 'import json,sys; print(json.load(sys.stdin)["rmse"])')
         echo "$mode,$seq,$ate_off" >> "$offline"
         echo "$mode,$seq,$r,$ate,$smooth,$(echo "$t1 - $t0" | bc),${att:-}" >> "$extra"
+        if [[ $mode != vi ]] && ! "$ev" recovery --ref "$dir/groundtruth.tum" --est "$out/trajectory.tum" \
+             --gaps "$dir/gnss.csv" --json > "$out/recovery.json"; then
+          echo "table1.sh: no recovery figures for $seq $mode run $r (see above)" >&2
+        elif [[ $mode != vi ]]; then
+          python3 -c 'import json,sys
+for o in json.load(open(sys.argv[1]))["outages"]:
+    print("%s,%.2f,%.2f,%.4f,%.4f,%s" % (sys.argv[2], o["from_s"], o["for_s"], o["level_m"], o["peak_m"],
+          "%.2f" % o["recovery_s"] if o["recovered"] else "none"))' "$out/recovery.json" "$mode,$seq,$r" >> "$recovery"
+        fi
       else
         echo "$mode,$seq,fail" >> "$results"
       fi
@@ -99,4 +116,18 @@ echo "online (trajectory.tum):" | tee "$work/table1.md"
 echo "offline (vi, tight: keyframes.tum; loose: trajectory_smoothed.tum):" | tee -a "$work/table1.md"
 "$ev" table --results "$offline" --baseline vi | tee -a "$work/table1.md"
 cat "$work/gnss_raw.txt"
-echo "per-run figures: $extra"
+if [[ $(wc -l < "$recovery") -gt 1 ]]; then
+  echo "recovery after the fixes' dropouts (loose, tight; worst over the runs):"
+  python3 - "$recovery" <<'PY'
+import csv, sys
+worst = {}
+for r in csv.DictReader(open(sys.argv[1])):
+    k = (r["sequence"], r["method"])
+    v = float("inf") if r["recovery_s"] == "none" else float(r["recovery_s"])
+    n, w = worst.get(k, (0, 0.0))
+    worst[k] = (n + 1, max(w, v))
+for (seq, m), (n, w) in sorted(worst.items()):
+    print("  %-22s %-6s %3d dropout(s) x runs, worst recovery %s" % (seq, m, n, "none (not recovered)" if w == float("inf") else "%.1f s" % w))
+PY
+fi
+echo "per-run figures: $extra; recoveries: $recovery"

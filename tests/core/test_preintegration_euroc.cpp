@@ -21,7 +21,7 @@ using furrow::imu::ImuSample;
 
 namespace {
 
-const std::string kDir = std::string(FURROW_SHARED_DATA_DIR) + "/euroc_v101_micro/mav0";
+const std::string kDir = std::string(FURROW_SHARED_DATA_DIR "/euroc_v101_micro/mav0");
 
 // Rows of a numeric EuRoC csv (comment lines starting with '#' skipped); the first column is an
 // integer time stamp [ns], the rest doubles. Throws with the path on a missing or malformed file.

@@ -154,7 +154,7 @@ TEST_CASE("serial: raw mode and poll timeout on a pty", "[serial]") {
 }
 
 TEST_CASE("serial: a capture played through a pty survives a hang-up and a re-plug", "[serial][gnss]") {
-  const auto capture = gpsdref::readBytes(std::string(FURROW_SHARED_DATA_DIR) + "/gpsd/nmea-rtk.log");
+  const auto capture = gpsdref::readBytes(std::string(FURROW_SHARED_DATA_DIR "/gpsd/nmea-rtk.log"));
   REQUIRE(capture.size() > 10000);
   // cut in the middle of a sentence
   std::size_t cut = capture.size() / 2;

@@ -86,7 +86,7 @@ fs::path tempDir(const std::string& name) {
 /// A 5 s smoke sequence generated once for the whole test program.
 const fs::path& smokeSequence() {
   static const fs::path dir = [] {
-    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR) + "/configs/sim/smoke.yaml");
+    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR "/configs/sim/smoke.yaml"));
     sc.duration_s = 5.0;
     const fs::path d = tempDir("smoke");
     sim::generateSequence(sc, d.string());

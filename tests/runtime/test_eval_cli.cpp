@@ -1,8 +1,9 @@
 // The furrow-eval command line through runCli (what the executable runs): ape/rpe text and JSON
 // on the real KITTI data, plots (SVG + PNG written), the paper-style table, GeoJSON/KML export,
-// help and error exit codes.
+// the recovery after outages, help and error exit codes.
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -18,7 +19,7 @@ using namespace furrow::eval;
 
 namespace {
 
-const std::string kEvo = std::string(FURROW_SHARED_DATA_DIR) + "/evo/";
+const std::string kEvo = std::string(FURROW_SHARED_DATA_DIR "/evo/");
 
 struct Run {
   int code;
@@ -248,4 +249,49 @@ TEST_CASE("furrow-eval with position-only ground truth, offsets and the aligned 
   const Run r = run({"rpe", "--ref", gt_path, "--est", est_path, "--offset", "-0.55", "--delta", "5"});
   CHECK(r.code == kExitDataError);
   CHECK(r.err.find("orientation") != std::string::npos);
+}
+
+TEST_CASE("furrow-eval recovery: outages given or found in a sensor's stamps", "[eval][cli][recovery]") {
+  // Reference along x from t = 1000 s at 10 Hz; the estimate is off in y by 0.05 m, rising to
+  // 0.25 m over the outage [40, 60) s after the start, then 0.05 + 0.2 exp(-(t - 60) / 2): back
+  // within 1.25 * 0.05 + 0.02 m from 63.7 s (as the metrics test, here through the files).
+  std::ostringstream ref, est, fixes;
+  ref.precision(12);
+  est.precision(12);
+  fixes << "# t_ns,lat,lon,h\n";
+  for (int i = 0; i <= 1000; ++i) {
+    const double t = 0.1 * i;
+    const double e = t < 40 ? 0.05 : t < 60 ? 0.05 + 0.2 * (t - 40) / 20 : 0.05 + 0.2 * std::exp(-(t - 60) / 2);
+    ref << 1000 + t << ' ' << t << " 0 0 0 0 0 1\n";
+    est << 1000 + t << ' ' << t << ' ' << e << " 0 0 0 0 1\n";
+    if (i % 2 == 0 && (t < 40 || t >= 60)) fixes << (1000000 + 100 * i) * 1000000LL << ",0,0,0\n";
+  }
+  const std::string r = write("rec_ref.tum", ref.str()), e = write("rec_est.tum", est.str());
+  const Run given = run({"recovery", "--ref", r, "--est", e, "--align", "none", "--outage", "40:20", "--json"});
+  REQUIRE(given.code == 0);
+  CHECK(jsonNumber(given.out, "from_s") == Approx(40.0));
+  CHECK(jsonNumber(given.out, "level_m") == Approx(0.05));
+  CHECK(jsonNumber(given.out, "peak_m") == Approx(0.25));
+  CHECK(jsonNumber(given.out, "recovery_s") == Approx(3.7).margin(1e-6));
+  CHECK(given.out.find("\"recovered\":true") != std::string::npos);
+  const Run found = run({"recovery", "--ref", r, "--est", e, "--align", "none", "--gaps", write("rec_gnss.csv", fixes.str())});
+  REQUIRE(found.code == 0);
+  CHECK(found.out.find("recovery after 1 outage(s)") != std::string::npos);
+  CHECK(found.out.find("39.80    20.20") != std::string::npos);  // from the last fix before the gap
+  CHECK(found.out.find("3.70") != std::string::npos);
+  // A hold longer than what is left of the run: not recovered.
+  const Run none = run({"recovery", "--ref", r, "--est", e, "--align", "none", "--outage", "40:20", "--hold", "50"});
+  REQUIRE(none.code == 0);
+  CHECK(none.out.find("none") != std::string::npos);
+
+  CHECK(run({"recovery", "--ref", r, "--est", e}).code == kExitUsage);  // no outage
+  CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--gaps", r}).code == kExitUsage);
+  for (const char* bad : {"40", "40:", ":20", "40:0", "40:-3", "a:20", "40:20x"})
+    CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", bad}).code == kExitUsage);
+  const Run badcsv = run({"recovery", "--ref", r, "--est", e, "--gaps", write("rec_bad.csv", "12,0\nabc,1\n")});
+  CHECK(badcsv.code == kExitDataError);
+  CHECK(badcsv.err.find("rec_bad.csv:2") != std::string::npos);
+  const Run late = run({"recovery", "--ref", r, "--est", e, "--outage", "95:20"});
+  CHECK(late.code == kExitDataError);
+  CHECK(late.err.find("no pose after") != std::string::npos);
 }

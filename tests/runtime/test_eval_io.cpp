@@ -70,8 +70,8 @@ TEST_CASE("readers: tum, kitti (+times), euroc, xyz and auto-detection", "[eval]
   CHECK_FALSE(x.has_orientation);
   CHECK(x.size() == 2);
 
-  const Trajectory e = readTrajectory(std::string(FURROW_SHARED_DATA_DIR) +
-                                      "/euroc_v101_micro/mav0/state_groundtruth_estimate0/groundtruth_at_camera_rate.csv");
+  const Trajectory e = readTrajectory(std::string(FURROW_SHARED_DATA_DIR
+                                      "/euroc_v101_micro/mav0/state_groundtruth_estimate0/groundtruth_at_camera_rate.csv"));
   CHECK(e.size() > 1000);
   CHECK(e.has_orientation);
   CHECK(e.t_s.front() == Approx(1403715273.262142976).margin(1e-6));

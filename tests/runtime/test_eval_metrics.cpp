@@ -1,9 +1,12 @@
 // APE/RPE against evo's stored statistics on real data (KITTI 00, ORB-SLAM2), plus synthetic
-// checks of association, every alignment mode, the RPE pair selection and the statistics.
+// checks of association, every alignment mode, the RPE pair selection and the statistics, and of
+// the recovery after an outage.
 #include <catch2/catch.hpp>
 
 #include <Eigen/Geometry>
+#include <cmath>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <regex>
 #include <sstream>
@@ -16,7 +19,7 @@ using namespace furrow::eval;
 
 namespace {
 
-const std::string kEvo = std::string(FURROW_SHARED_DATA_DIR) + "/evo/";
+const std::string kEvo = std::string(FURROW_SHARED_DATA_DIR "/evo/");
 
 /// The "key": number pairs of a flat JSON object.
 std::map<std::string, double> readFlatJson(const std::string& path) {
@@ -223,4 +226,79 @@ TEST_CASE("RPE pair selection and statistics", "[eval][rpe]") {
   CHECK(s.std == Approx(std::sqrt(1.25)));  // population std, as numpy/evo
   CHECK(computeStats({2.0, 9.0, 1.0}).median == 2.0);
   CHECK_THROWS_AS(computeStats({}), InvalidInput);
+}
+
+TEST_CASE("recovery after an outage: level, bound, hold, peak", "[eval][recovery]") {
+  // 10 Hz poses over 100 s; error 0.05 m before the outage [40, 60), rising to 0.25 m at its end,
+  // then 0.05 + 0.2 exp(-(t - 60) / 2): within the bound 1.25 * 0.05 + 0.02 = 0.0825 from
+  // t - 60 = 2 ln(0.2 / 0.0325) = 3.634 s, i.e. from the pose at 63.7 s.
+  std::vector<double> t, e;
+  for (int i = 0; i <= 1000; ++i) {
+    const double ti = 0.1 * i;
+    t.push_back(ti);
+    e.push_back(ti < 40 ? 0.05 : ti < 60 ? 0.05 + 0.2 * (ti - 40) / 20 : 0.05 + 0.2 * std::exp(-(ti - 60) / 2));
+  }
+  auto rec = computeRecovery(t, e, {{40.0, 60.0}});
+  REQUIRE(rec.size() == 1);
+  CHECK(rec[0].level_m == Approx(0.05));
+  CHECK(rec[0].bound_m == Approx(0.0825));
+  CHECK(rec[0].end_error_m == Approx(0.25));
+  CHECK(rec[0].peak_m == Approx(0.25));
+  REQUIRE(rec[0].recovery_s);
+  CHECK(*rec[0].recovery_s == Approx(3.7).margin(1e-9));
+
+  // One pose above the bound inside the hold span restarts it after that pose.
+  e[660] = 1.0;  // t = 66.0
+  rec = computeRecovery(t, e, {{40.0, 60.0}});
+  REQUIRE(rec[0].recovery_s);
+  CHECK(*rec[0].recovery_s == Approx(6.1).margin(1e-9));
+  CHECK(rec[0].peak_m == Approx(1.0));
+  // A NaN error counts as above the bound.
+  e[660] = std::numeric_limits<double>::quiet_NaN();
+  rec = computeRecovery(t, e, {{40.0, 60.0}});
+  REQUIRE(rec[0].recovery_s);
+  CHECK(*rec[0].recovery_s == Approx(6.1).margin(1e-9));
+  e[660] = 0.05;
+
+  // The run ends before the error has held within the bound for 5 s: none, peak to the end.
+  const std::vector<double> t_short(t.begin(), t.begin() + 680), e_short(e.begin(), e.begin() + 680);
+  rec = computeRecovery(t_short, e_short, {{40.0, 60.0}});
+  CHECK_FALSE(rec[0].recovery_s);
+  CHECK(rec[0].peak_m == Approx(0.25));
+  // A wider margin: within the bound at the first pose after the outage.
+  RecoveryOptions wide;
+  wide.abs_m = 0.3;
+  rec = computeRecovery(t, e, {{40.0, 60.0}}, wide);
+  REQUIRE(rec[0].recovery_s);
+  CHECK(*rec[0].recovery_s == 0.0);
+  // Two outages, each with its own level.
+  rec = computeRecovery(t, e, {{20.0, 30.0}, {40.0, 60.0}});
+  REQUIRE(rec.size() == 2);
+  CHECK(*rec[0].recovery_s == 0.0);
+  CHECK(rec[0].peak_m == Approx(0.05));
+  CHECK(*rec[1].recovery_s == Approx(3.7).margin(1e-9));
+
+  // Bad outages and options are errors naming the problem.
+  CHECK_THROWS_WITH(computeRecovery(t, e, {{60.0, 40.0}}), Catch::Contains("empty or reversed"));
+  CHECK_THROWS_WITH(computeRecovery(t, e, {{-5.0, 10.0}}), Catch::Contains("no pose in the span before"));
+  CHECK_THROWS_WITH(computeRecovery(t, e, {{90.0, 120.0}}), Catch::Contains("no pose after"));
+  CHECK_THROWS_AS(computeRecovery(t, e, {{40.0, std::numeric_limits<double>::quiet_NaN()}}), InvalidInput);
+  RecoveryOptions bad;
+  bad.hold_s = 0;
+  CHECK_THROWS_AS(computeRecovery(t, e, {{40.0, 60.0}}, bad), InvalidInput);
+  bad = {};
+  bad.rel = -1;
+  CHECK_THROWS_AS(computeRecovery(t, e, {{40.0, 60.0}}, bad), InvalidInput);
+  CHECK_THROWS_AS(computeRecovery(t, std::vector<double>(3, 0.0), {{40.0, 60.0}}), InvalidInput);
+}
+
+TEST_CASE("sensor gaps from stamps", "[eval][recovery]") {
+  const auto g = findGaps({0.0, 0.2, 0.4, 10.4, 10.6, 30.6, 30.8}, 5.0);
+  REQUIRE(g.size() == 2);
+  CHECK(g[0] == std::pair<double, double>{0.4, 10.4});
+  CHECK(g[1] == std::pair<double, double>{10.6, 30.6});
+  CHECK(findGaps({0.0, 1.0, 2.0}, 5.0).empty());
+  CHECK(findGaps({}, 5.0).empty());
+  CHECK_THROWS_AS(findGaps({0.0, 2.0, 1.0}, 5.0), TimeOrderError);
+  CHECK_THROWS_AS(findGaps({0.0, 1.0}, 0.0), InvalidInput);
 }

@@ -340,7 +340,7 @@ TEST_CASE("furrow-run stops cleanly on SIGTERM with its outputs flushed", "[live
   REQUIRE(fs::exists(exe));
   const fs::path out = fs::temp_directory_path() / ("furrow_live_sigterm_" + std::to_string(::getpid()));
   fs::remove_all(out);
-  const std::string config = std::string(FURROW_SOURCE_DIR) + "/configs/robot/rosario_like.yaml";
+  const std::string config = std::string(FURROW_SOURCE_DIR "/configs/robot/rosario_like.yaml");
   const pid_t pid = fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {

@@ -21,7 +21,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-Scenario smoke() { return loadScenario(std::string(FURROW_SOURCE_DIR) + "/configs/sim/smoke.yaml"); }
+Scenario smoke() { return loadScenario(std::string(FURROW_SOURCE_DIR "/configs/sim/smoke.yaml")); }
 
 struct Pair {
   cv::Mat left, right, dl, dr;

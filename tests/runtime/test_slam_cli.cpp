@@ -321,7 +321,7 @@ fs::path smokeSequence() {
   static const fs::path dir = [] {
     const fs::path d = fs::temp_directory_path() / "furrow_slam_cli_smoke";
     fs::remove_all(d);
-    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR) + "/configs/sim/smoke.yaml");
+    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR "/configs/sim/smoke.yaml"));
     sc.duration_s = 6.0;
     sc.output.bag = false;
     sc.output.previews = false;

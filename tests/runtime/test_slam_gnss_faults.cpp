@@ -295,7 +295,7 @@ TEST_CASE("GNSS faults: tight mode without any fix is the stereo-inertial run", 
   CHECK(sameTrajectory(f.run.traj, viRun().run.traj));
 }
 
-TEST_CASE("GNSS faults: the gyro walk is x10 until the map is geo-referenced, x5 after (a given scale holds throughout)",
+TEST_CASE("GNSS faults: the gyro walk is x10 until the map is geo-referenced, x5 after (a given scale holds throughout; vi, loose x10)",
           "[slam][gnss][config]") {
   const auto scale = [](double k) { return [k](slam::RigConfig& c) { c.gyro_walk_scale = k; }; };
   const FaultRun& tight = cleanTightRun();
@@ -313,6 +313,13 @@ TEST_CASE("GNSS faults: the gyro walk is x10 until the map is geo-referenced, x5
   // vi mode never geo-references: its default is ×10 all along.
   const FaultRun vi10 = runWith(slam::FusionMode::kVi, {}, std::numeric_limits<TimeNs>::max(), scale(10.0));
   CHECK(sameTrajectory(viRun().run.traj, vi10.run.traj));
+  // Nor does loose mode: its pose graph takes the fixes, but the stereo-inertial estimator under
+  // it never sees them, so its states are the vi run's (walk x10) bit for bit. (On this 20 s
+  // sequence its pose graph has not aligned by the end, geoReference() is empty; what is pinned
+  // is that taking fixes leaves the estimator alone.)
+  const FaultRun loose = runWith(slam::FusionMode::kLoose, {});
+  CHECK(loose.run.stats.gnss_attached > 0);
+  CHECK(sameTrajectory(loose.run.traj, viRun().run.traj));
 }
 
 TEST_CASE("GNSS faults: RTK fixed (1 cm) but 5 m off for 10 s is gated, the map holds", "[slam][gnss][bad-input]") {

@@ -33,7 +33,7 @@ inline const std::filesystem::path& sequence() {
     if (fs::exists(d / "furrow.yaml")) return d;
     const fs::path tmp = fs::temp_directory_path() / ("furrow_slam_system_test.part" + std::to_string(::getpid()));
     fs::remove_all(tmp);
-    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR) + "/configs/sim/smoke.yaml");
+    sim::Scenario sc = sim::loadScenario(std::string(FURROW_SOURCE_DIR "/configs/sim/smoke.yaml"));
     sim::generateSequence(sc, tmp.string());
     std::error_code ec;
     if (!fs::exists(d / "furrow.yaml")) fs::remove_all(d, ec);  // an incomplete folder of an old run

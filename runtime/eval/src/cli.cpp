@@ -1,6 +1,7 @@
-// furrow-eval subcommands: ape, rpe, plot, table, export.
+// furrow-eval subcommands: ape, rpe, plot, recovery, table, export.
 #include "furrow/eval/cli.hpp"
 
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +28,7 @@ usage:
   furrow-eval ape --ref FILE --est FILE [options]
   furrow-eval rpe --ref FILE --est FILE --delta N --delta-unit m|frames [options]
   furrow-eval plot --ref FILE --est FILE [--est FILE ...] [--label NAME ...] --out PREFIX [options]
+  furrow-eval recovery --ref FILE --est FILE (--outage AT:FOR ... | --gaps FILE.csv) [options]
   furrow-eval table --results FILE.csv [--baseline METHOD] [--digits N]
   furrow-eval export --traj FILE [--traj FILE ...] [--name NAME ...] --anchor LAT,LON,H
                      [--geojson OUT] [--kml OUT] [--format F]
@@ -56,6 +58,17 @@ rpe options:
   --delta N         pair spacing; with --delta-unit m the path length along the estimate, as evo
   --delta-unit U    m | frames (default frames)
   --all-pairs       (frames) every pose i with i+N, instead of consecutive blocks
+
+recovery: how the APE returns after each outage (e.g. of GNSS fixes), from the per-pose error
+  of a whole-run alignment (--align, default se3): level = mean error over the --before S
+  (default 10) before the outage; recovered at the first pose after it from which the error
+  stays <= (1 + --rel) * level + --abs (defaults 0.25, 0.02 m) for --hold S (default 5);
+  prints level, bound, error at the outage's end, peak and recovery time per outage.
+  --outage AT:FOR   an outage from AT s after the reference's first stamp, FOR s long (repeatable)
+  --gaps FILE       the outages are the gaps longer than --min-gap S (default 5) between the
+                    stamps of FILE: CSV, first column t [ns] (furrow's gnss.csv)
+  --json            one JSON object with "outages": [{from_s, for_s, level_m, bound_m,
+                    end_error_m, peak_m, recovered, recovery_s}] (from_s relative as AT)
 
 table: input CSV lines "method,sequence,ate_m" (one run each; lost/fail/nan for a failed run);
   prints mean (std) per method and sequence as Markdown, best in bold, and the relative change
@@ -282,6 +295,109 @@ int cmdPlot(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   return kExitOk;
 }
 
+/// First column of a CSV file as stamps [ns] → [s] (lines starting with '#' and blank ones skipped).
+std::vector<double> readStampsNs(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InvalidInput(path + ": cannot open file");
+  std::vector<double> t;
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (line.empty() || line[0] == '#' || line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    char* end = nullptr;
+    errno = 0;
+    const long long ns = std::strtoll(line.c_str(), &end, 10);
+    if (end == line.c_str() || errno != 0 || (*end != ',' && *end != '\0' && *end != '\r'))
+      throw InvalidInput(path + ":" + std::to_string(n) + ": first column is not a time stamp [ns]");
+    t.push_back(double(ns) * 1e-9);
+  }
+  if (t.empty()) throw InvalidInput(path + ": no time stamps");
+  return t;
+}
+
+std::pair<double, double> parseOutage(const std::string& v) {
+  const auto c = v.find(':');
+  const std::string at_s = c == std::string::npos ? v : v.substr(0, c);
+  const std::string len_s = c == std::string::npos ? "" : v.substr(c + 1);
+  char* e1 = nullptr;
+  char* e2 = nullptr;
+  const double at = std::strtod(at_s.c_str(), &e1);
+  const double len = std::strtod(len_s.c_str(), &e2);
+  if (at_s.empty() || len_s.empty() || *e1 != '\0' || *e2 != '\0' || !std::isfinite(at) || !std::isfinite(len) ||
+      !(len > 0))
+    throw UsageError("--outage wants AT:FOR [s] with FOR > 0, got '" + v + "'");
+  return {at, len};
+}
+
+int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::ostream&) {
+  auto valued = kTrajOpts;
+  valued.insert({"--n-align", "--outage", "--gaps", "--min-gap", "--before", "--hold", "--rel", "--abs"});
+  const Args a(args, 1, valued, {"--json"});
+  ApeOptions opt;
+  opt.align = parseAlignMode(a.get("--align").value_or("se3"));
+  opt.relation = parseRelation(a.get("--relation").value_or("trans"));
+  opt.max_dt_s = a.number("--max-dt", 0.01);
+  opt.offset_s = a.number("--offset", 0.0);
+  opt.n_align = std::size_t(std::max(0.0, a.number("--n-align", 0)));
+  RecoveryOptions ro;
+  ro.before_s = a.number("--before", ro.before_s);
+  ro.hold_s = a.number("--hold", ro.hold_s);
+  ro.rel = a.number("--rel", ro.rel);
+  ro.abs_m = a.number("--abs", ro.abs_m);
+  const auto given = a.all("--outage");
+  const auto gaps_file = a.get("--gaps");
+  if (given.empty() == !gaps_file) throw UsageError("give --outage AT:FOR (repeatable) or --gaps FILE, not both");
+  const std::string est_path = a.require("--est");
+  const Trajectory ref = loadRef(a);
+  const Trajectory est = loadEst(a, est_path);
+  if (!ref.has_stamps) throw InvalidInput(ref.source + ": recovery needs time stamps");
+  const ApeResult r = computeApe(ref, est, opt);
+  const double t0 = ref.t_s.front();
+  std::vector<std::pair<double, double>> outages;
+  if (gaps_file) {
+    outages = findGaps(readStampsNs(*gaps_file), a.number("--min-gap", 5.0));
+  } else {
+    for (const auto& v : given) {
+      const auto [at, len] = parseOutage(v);
+      outages.emplace_back(t0 + at, t0 + at + len);
+    }
+  }
+  const auto rec = computeRecovery(r.t_s, r.error, outages, ro);
+  const std::string unit = opt.relation == Relation::kTranslation ? "m" : "deg";
+  if (a.flag("--json")) {
+    std::string j = "{\"metric\":\"recovery\",\"relation\":\"" + std::string(toString(opt.relation)) +
+                    "\",\"align\":\"" + toString(opt.align) + "\",\"ape_rmse\":" + num(r.stats.rmse) +
+                    ",\"before_s\":" + num(ro.before_s) + ",\"hold_s\":" + num(ro.hold_s) + ",\"rel\":" + num(ro.rel) +
+                    ",\"abs\":" + num(ro.abs_m) + ",\"outages\":[";
+    for (std::size_t i = 0; i < rec.size(); ++i) {
+      const auto& o = rec[i];
+      j += std::string(i ? "," : "") + "{\"from_s\":" + num(o.start_s - t0) + ",\"for_s\":" + num(o.end_s - o.start_s) +
+           ",\"level_m\":" + num(o.level_m) + ",\"bound_m\":" + num(o.bound_m) + ",\"end_error_m\":" +
+           num(o.end_error_m) + ",\"peak_m\":" + num(o.peak_m) + ",\"recovered\":" +
+           (o.recovery_s ? "true" : "false") + ",\"recovery_s\":" + (o.recovery_s ? num(*o.recovery_s) : "null") + "}";
+    }
+    out << j << "]}\n";
+  } else {
+    char b[160];
+    std::snprintf(b, sizeof b, "recovery after %zu outage(s), APE %s, %s; bound = %.3g x level + %.3g %s, held %.3g s\n",
+                  rec.size(), unit.c_str(), alignTitle(r.align).c_str(), 1.0 + ro.rel, ro.abs_m, unit.c_str(), ro.hold_s);
+    out << b;
+    std::snprintf(b, sizeof b, "%9s %8s %9s %9s %9s %9s %11s\n", "from_s", "for_s", "level", "bound", "at_end", "peak",
+                  "recovery_s");
+    out << b;
+    for (const auto& o : rec) {
+      char rs[32];
+      if (o.recovery_s)
+        std::snprintf(rs, sizeof rs, "%.2f", *o.recovery_s);
+      else
+        std::snprintf(rs, sizeof rs, "none");
+      std::snprintf(b, sizeof b, "%9.2f %8.2f %9.4f %9.4f %9.4f %9.4f %11s\n", o.start_s - t0, o.end_s - o.start_s,
+                    o.level_m, o.bound_m, o.end_error_m, o.peak_m, rs);
+      out << b;
+    }
+  }
+  return kExitOk;
+}
+
 int cmdTable(const std::vector<std::string>& args, std::ostream& out, std::ostream&) {
   const Args a(args, 1, {"--results", "--baseline", "--digits"}, {});
   TableOptions opt;
@@ -339,9 +455,10 @@ int runCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     if (cmd == "ape") return cmdApe(args, out, err);
     if (cmd == "rpe") return cmdRpe(args, out, err);
     if (cmd == "plot") return cmdPlot(args, out, err);
+    if (cmd == "recovery") return cmdRecovery(args, out, err);
     if (cmd == "table") return cmdTable(args, out, err);
     if (cmd == "export") return cmdExport(args, out, err);
-    throw UsageError("unknown command '" + cmd + "' (ape, rpe, plot, table, export)");
+    throw UsageError("unknown command '" + cmd + "' (ape, rpe, plot, recovery, table, export)");
   } catch (const UsageError& e) {
     err << "furrow-eval: " << e.what() << "\n(see furrow-eval --help)\n";
     return kExitUsage;

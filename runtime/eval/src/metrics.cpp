@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 
 #include "furrow/common/error.hpp"
@@ -243,6 +244,58 @@ RpeResult computeRpe(const Trajectory& ref_in, const Trajectory& est_in, const R
   }
   r.stats = computeStats(r.error);
   return r;
+}
+
+std::vector<OutageRecovery> computeRecovery(const std::vector<double>& t_s, const std::vector<double>& error,
+                                            const std::vector<std::pair<double, double>>& outages,
+                                            const RecoveryOptions& opt) {
+  if (t_s.size() != error.size()) throw InvalidInput("recovery: stamps and errors differ in number");
+  const auto finite_nonneg = [](double x) { return std::isfinite(x) && x >= 0.0; };
+  if (!finite_nonneg(opt.rel) || !finite_nonneg(opt.abs_m) || !(opt.before_s > 0.0) || !(opt.hold_s > 0.0) ||
+      !std::isfinite(opt.before_s) || !std::isfinite(opt.hold_s))
+    throw InvalidInput("recovery: before and hold must be positive, rel and abs non-negative, all finite");
+  std::vector<OutageRecovery> out;
+  for (const auto& [a, b] : outages) {
+    char what[96];
+    std::snprintf(what, sizeof what, "outage [%.3f, %.3f) s", a, b);
+    if (!std::isfinite(a) || !std::isfinite(b) || !(b > a)) throw InvalidInput(std::string(what) + ": empty or reversed");
+    const auto lo = std::lower_bound(t_s.begin(), t_s.end(), a - opt.before_s) - t_s.begin();
+    const auto at = std::lower_bound(t_s.begin(), t_s.end(), a) - t_s.begin();
+    const auto after = std::lower_bound(t_s.begin(), t_s.end(), b) - t_s.begin();
+    if (at == lo) throw InvalidInput(std::string(what) + ": no pose in the span before it");
+    if (std::size_t(after) == t_s.size()) throw InvalidInput(std::string(what) + ": no pose after it");
+    OutageRecovery r;
+    r.start_s = a;
+    r.end_s = b;
+    r.level_m = std::accumulate(error.begin() + lo, error.begin() + at, 0.0) / double(at - lo);
+    r.bound_m = (1.0 + opt.rel) * r.level_m + opt.abs_m;
+    r.end_error_m = error[std::size_t(after)];
+    // The first pose from which the error stays within the bound for hold_s: `cand` is the first
+    // pose after the latest one above the bound.
+    std::size_t cand = std::size_t(after), end = t_s.size();
+    for (std::size_t i = std::size_t(after); i < t_s.size(); ++i) {
+      if (!(error[i] <= r.bound_m)) {  // NaN counts as above
+        cand = i + 1;
+      } else if (t_s[i] - t_s[cand] >= opt.hold_s) {
+        r.recovery_s = t_s[cand] - b;
+        end = cand + 1;
+        break;
+      }
+    }
+    r.peak_m = *std::max_element(error.begin() + at, error.begin() + std::ptrdiff_t(end));
+    out.push_back(r);
+  }
+  return out;
+}
+
+std::vector<std::pair<double, double>> findGaps(const std::vector<double>& stamps_s, double min_gap_s) {
+  if (!(min_gap_s > 0.0) || !std::isfinite(min_gap_s)) throw InvalidInput("gap length must be positive");
+  std::vector<std::pair<double, double>> gaps;
+  for (std::size_t i = 1; i < stamps_s.size(); ++i) {
+    if (!(stamps_s[i] >= stamps_s[i - 1])) throw TimeOrderError("sensor stamps go backwards");
+    if (stamps_s[i] - stamps_s[i - 1] > min_gap_s) gaps.emplace_back(stamps_s[i - 1], stamps_s[i]);
+  }
+  return gaps;
 }
 
 }  // namespace furrow::eval

@@ -14,7 +14,9 @@
 /// - statistics: rmse, mean, median, std (population), min, max, sse.
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "furrow/eval/trajectory.hpp"
@@ -103,5 +105,44 @@ RpeResult computeRpe(const Trajectory& ref, const Trajectory& est, const RpeOpti
 /// such pose, not pose 0).
 std::vector<std::pair<std::size_t, std::size_t>> selectPairs(const std::vector<Eigen::Matrix4d>& poses,
                                                             double delta, DeltaUnit unit, bool all_pairs);
+
+/// How the error returns after an outage (a span without some sensor, e.g. GNSS fixes).
+///
+/// With e(t) the per-pose APE of one run (whole-run alignment, as computeApe gives it) and an
+/// outage [a, b):
+/// - level L = mean of e over the poses in [a - before_s, a), the error the run had before it;
+/// - bound B = (1 + rel) · L + abs_m (rel = 0.25: issue 8's fault tolerance; abs_m keeps a level
+///   near zero from asking the impossible);
+/// - recovery time = t_k - b for the first pose k with t_k >= b from which every pose up to
+///   t_k + hold_s has e <= B (0 when the error is within B at the first pose after the outage);
+///   none when the run ends before such a stretch;
+/// - peak = the largest e from a to the recovery (to the run's end when none).
+struct RecoveryOptions {
+  double before_s = 10.0;  ///< span before the outage that sets the level [s]
+  double hold_s = 5.0;     ///< the error stays within the bound this long to count [s]
+  double rel = 0.25;       ///< relative margin over the level [-]
+  double abs_m = 0.02;     ///< absolute margin [m] (or [deg] for a rotation APE)
+};
+
+struct OutageRecovery {
+  double start_s = 0, end_s = 0;  ///< the outage [a, b), stamps of the reference [s]
+  double level_m = 0;             ///< L [m]
+  double bound_m = 0;             ///< B [m]
+  double end_error_m = 0;         ///< e at the first pose at or after b [m]
+  double peak_m = 0;              ///< see RecoveryOptions [m]
+  std::optional<double> recovery_s;  ///< time from b to the recovery [s]; none: not in this run
+};
+
+/// Recovery after each outage, from the per-pose errors `error` at the stamps `t_s` (increasing;
+/// computeApe's `t_s` and `error`). Throws InvalidInput for an empty or reversed outage, one
+/// without a pose in the level span before it or after it, or options that are not finite and
+/// non-negative (hold_s, before_s > 0).
+std::vector<OutageRecovery> computeRecovery(const std::vector<double>& t_s, const std::vector<double>& error,
+                                            const std::vector<std::pair<double, double>>& outages,
+                                            const RecoveryOptions& opt = {});
+
+/// Outages of a sensor from its stamps (increasing, [s]): each gap between consecutive stamps
+/// longer than `min_gap_s`, as (last stamp before it, first stamp after it).
+std::vector<std::pair<double, double>> findGaps(const std::vector<double>& stamps_s, double min_gap_s);
 
 }  // namespace furrow::eval
