@@ -25,9 +25,12 @@ sim="$build/runtime/sim/furrow-sim"; run="$build/runtime/live/furrow-run"
 for b in "$sim" "$run"; do [[ -x $b ]] || { echo "hil_soak.sh: $b not built" >&2; exit 2; }; done
 mkdir -p "$work"
 if [[ -z $seq ]]; then
-  seq="$work/seq"
-  if [[ ! -f $seq/furrow.yaml ]]; then
+  seq="$work/seq_${minutes}min"  # one per length: a shorter one is not reused for a longer run
+  # furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
+  if [[ ! -f $seq/.complete ]]; then
+    rm -rf "$seq"
     "$sim" --scenario "$here/configs/sim/long_run.yaml" --duration $((minutes * 60 + 30)) --out "$seq" > "$work/sim.log"
+    touch "$seq/.complete"
   fi
 fi
 out="$work/out"; rm -rf "$out"

@@ -175,8 +175,8 @@ TEST_CASE("furrow-eval export to GeoJSON and KML through the ENU anchor", "[eval
 TEST_CASE("furrow-eval help and errors", "[eval][cli]") {
   const Run h = run({"--help"});
   CHECK(h.code == 0);
-  for (const char* s : {"ape", "rpe", "plot", "table", "export", "--ref-format", "--align", "--max-dt", "--delta-unit",
-                        "--json"})
+  for (const char* s : {"ape", "rpe", "plot", "recovery", "table", "export", "--ref-format", "--align", "--max-dt",
+                        "--delta-unit", "--json", "--outage", "--gaps"})
     CHECK(h.out.find(s) != std::string::npos);
   CHECK(run({}).code == kExitUsage);
   CHECK(run({"frobnicate"}).code == kExitUsage);
@@ -274,7 +274,8 @@ TEST_CASE("furrow-eval recovery: outages given or found in a sensor's stamps", "
   CHECK(jsonNumber(given.out, "peak_m") == Approx(0.25));
   CHECK(jsonNumber(given.out, "recovery_s") == Approx(3.7).margin(1e-6));
   CHECK(given.out.find("\"recovered\":true") != std::string::npos);
-  const Run found = run({"recovery", "--ref", r, "--est", e, "--align", "none", "--gaps", write("rec_gnss.csv", fixes.str())});
+  const Run found =
+      run({"recovery", "--ref", r, "--est", e, "--align", "none", "--gaps", write("rec_gnss.csv", fixes.str())});
   REQUIRE(found.code == 0);
   CHECK(found.out.find("recovery after 1 outage(s)") != std::string::npos);
   CHECK(found.out.find("39.80    20.20") != std::string::npos);  // from the last fix before the gap

@@ -378,8 +378,9 @@ int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::os
     out << j << "]}\n";
   } else {
     char b[160];
-    std::snprintf(b, sizeof b, "recovery after %zu outage(s), APE %s, %s; bound = %.3g x level + %.3g %s, held %.3g s\n",
-                  rec.size(), unit.c_str(), alignTitle(r.align).c_str(), 1.0 + ro.rel, ro.abs_m, unit.c_str(), ro.hold_s);
+    std::snprintf(b, sizeof b,
+                  "recovery after %zu outage(s), APE %s, %s; bound = %.3g x level + %.3g %s, held %.3g s\n", rec.size(),
+                  unit.c_str(), alignTitle(r.align).c_str(), 1.0 + ro.rel, ro.abs_m, unit.c_str(), ro.hold_s);
     out << b;
     std::snprintf(b, sizeof b, "%9s %8s %9s %9s %9s %9s %11s\n", "from_s", "for_s", "level", "bound", "at_end", "peak",
                   "recovery_s");

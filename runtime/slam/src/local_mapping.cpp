@@ -8,7 +8,6 @@
 #include "furrow/residuals/bias_random_walk.hpp"
 #include "furrow/residuals/inertial.hpp"
 #include "furrow/residuals/priors.hpp"
-#include "furrow/residuals/relative_pose.hpp"
 #include "furrow/residuals/reprojection.hpp"
 #include "furrow/solver/levenberg_marquardt.hpp"
 #include "furrow/solver/noise.hpp"
@@ -25,9 +24,8 @@ constexpr double kTiltSigma = 0.2;          // [rad]
 // near zero (the initialisation's BAs then estimate one bias under Tuning's priors).
 constexpr double kPreInitGyroBiasSigma = 0.02;  // [rad/s]
 constexpr double kPreInitAccelBiasSigma = 0.3;  // [m/s²]
-// Stiffness that holds a BA's anchors together when they move as one correction.
-constexpr double kRigidSigmaM = 1e-3, kRigidSigmaRad = 1e-4;
-constexpr double kAnchorVelocitySigmaMps = 0.05;  // the reference anchor's velocity, when it moves
+// The reference anchor's velocity when the anchors move as one correction (free, held loosely).
+constexpr double kAnchorVelocitySigmaMps = 0.05;  // [m/s]
 
 /// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ] (the core's noise model).
 Mat6<double> poseSqrtInfo(double sigma_rad, double sigma_m) {
@@ -135,7 +133,8 @@ void LocalMapper::process(int map_id, int kf) {
   auto baLine = [&](const char* kind, const BaResult& r) {
     return JsonLine(kind).add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
         .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
-        .add("observations", r.observations).add("removed", r.removed).add("status", r.status);
+        .add("observations", r.observations).add("removed", r.removed).add("gnss_residuals", r.source_residuals)
+        .add("status", r.status);
   };
   auto log_ba = [&](const char* kind, const BaResult& r) { ctx_.log_line(baLine(kind, r)); };
   auto withBiases = [&](JsonLine line) {  // the newest keyframe's biases after the BA
@@ -358,15 +357,24 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       ctx_.log_line(JsonLine("anchor_prior_refused").add("map", map_id).add("kf", last).add("what", e.what()));
     }
   }
+  // Anchors carried rigidly by the reference anchor: T_W_Bk = T_W_Bref · T_ref_k, T_ref_k held
+  // (set below). Their observations are residuals of the reference's pose block.
+  std::vector<std::optional<SE3d>> rigid_to_ref(ns);
   if (soft_anchors && anchor_sqrt_info) {
-    // The anchors move together, as one rigid correction of the map's past (stiff relative
-    // poses to the reference anchor), under the source's prior: the correction its filter of
-    // the fixes that left the window still asks for (mean) and how well it knows it.
+    // The anchors move together, as one rigid correction of the map's past, under the source's
+    // prior: the correction its filter of the fixes that left the window still asks for (mean)
+    // and how well it knows it. Exactly rigid: each anchor's pose is the reference's times its
+    // pose relative to it, so a camera of anchor k is the reference's body pose with the
+    // extrinsic T_ref_k · T_B_C (the reprojection residuals' right perturbation of T_W_Bref).
+    // This replaced stiff relative-pose priors (σ 1e-4 rad, 1 mm) between the anchors and the
+    // reference: 20 more pose blocks and an ill-conditioned Hessian, for which the local BA ran
+    // to its 10 iterations where the vi run's stopped after 5 (bench/slam/speed.sh).
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
-    const Mat6<double> Lr = poseSqrtInfo(kRigidSigmaRad, kRigidSigmaM);
     for (std::size_t s = 0; s < ns; ++s)
-      if (!slots[s].free && static_cast<int>(s) != ref_anchor)
-        P.addResidual(residuals::RelativePose<double>(T_ref_inv * slots[s].st.T_W_B), {b_pose[ref_anchor], b_pose[s]}, Lr);
+      if (!slots[s].free && static_cast<int>(s) != ref_anchor) {
+        rigid_to_ref[s] = T_ref_inv * slots[s].st.T_W_B;
+        P.setFixed(b_pose[s], true);
+      }
     const SE3d& T_ref = slots[ref_anchor].st.T_W_B;
     const Vec6<double>& c = anchor_prior->mean;  // the prior's centre: T_ref ⊕ c
     P.addResidual(residuals::PosePrior<double>(T_ref.plus(c)), {b_pose[ref_anchor]}, *anchor_sqrt_info);
@@ -450,14 +458,17 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
   for (int k : order) {
     const ObsCopy& o = obs[k];
     const double inv_sigma = 1.0 / scales[std::clamp(o.octave, 0, 31)];
+    const auto& rigid = rigid_to_ref[static_cast<std::size_t>(o.slot)];
+    const SE3d T_B_C = rigid ? *rigid * ctx_.T_B_C : ctx_.T_B_C;
+    const solver::BlockId b_body = rigid ? b_pose[ref_anchor] : b_pose[o.slot];
     try {
       if (o.stereo) {
-        obs_rid[k] = P.addResidual(residuals::StereoReprojection<double>(ctx_.cam, ctx_.T_B_C, o.uvr),
-                                   {b_pose[o.slot], b_pt[o.point]}, Mat3<double>::Identity() * inv_sigma,
+        obs_rid[k] = P.addResidual(residuals::StereoReprojection<double>(ctx_.cam, T_B_C, o.uvr),
+                                   {b_body, b_pt[o.point]}, Mat3<double>::Identity() * inv_sigma,
                                    Loss<double>::huber(std::sqrt(tu.chi2_stereo)));
       } else {
-        obs_rid[k] = P.addResidual(residuals::MonoReprojection<double>(ctx_.cam, ctx_.T_B_C, o.uvr.head<2>()),
-                                   {b_pose[o.slot], b_pt[o.point]}, Mat<double, 2, 2>::Identity() * inv_sigma,
+        obs_rid[k] = P.addResidual(residuals::MonoReprojection<double>(ctx_.cam, T_B_C, o.uvr.head<2>()),
+                                   {b_body, b_pt[o.point]}, Mat<double, 2, 2>::Identity() * inv_sigma,
                                    Loss<double>::huber(std::sqrt(tu.chi2_mono)));
       }
       obs_used[k] = 1;
@@ -472,7 +483,9 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       win.fixed.push_back(!slots[s].free || inertial_only);
     }
     win.poses = &pose;
+    const int before = P.numResiduals();
     factors_->add(P, win);
+    res.source_residuals = P.numResiduals() - before;
   }
 
   solver::Options so;
@@ -503,7 +516,8 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
       for (std::size_t s = 0; s < ns; ++s) {
         NavStated& st = m.kfs[slots[s].id].state;
         if (!slots[s].free) {
-          if (soft_anchors) st.T_W_B = pose[s];
+          if (rigid_to_ref[s]) st.T_W_B = pose[ref_anchor] * *rigid_to_ref[s];
+          else if (soft_anchors) st.T_W_B = pose[s];
           if (anchor_velocity_free && static_cast<int>(s) == ref_anchor) st.v_W = vel[s];
           continue;
         }
