@@ -66,9 +66,13 @@ for seq in $sequences; do
   a=$(ate "$dir/groundtruth.tum" "$work/runs/$seq/clean/trajectory.tum")
   b=$(ate "$dir/groundtruth.tum" "$work/runs/$seq/gap/trajectory.tum")
   r=$(python3 -c "print('%.3f' % ($b / $a))"); ratios+=("$r")
-  read -r peak rec < <("$ev" recovery --ref "$dir/groundtruth.tum" --est "$work/runs/$seq/gap/trajectory.tum" \
-    --outage "$at:$for_s" --json | python3 -c 'import json,sys; o = json.load(sys.stdin)["outages"][0]
-print("%.4f %s" % (o["peak_m"], "%.1f" % o["recovery_s"] if o["recovered"] else "none"))')
+  # No recovery figure (e.g. an outage with no pose before it): "-", and furrow-eval says why.
+  peak=-; rec=-
+  if js=$("$ev" recovery --ref "$dir/groundtruth.tum" --est "$work/runs/$seq/gap/trajectory.tum" \
+          --outage "$at:$for_s" --json); then
+    read -r peak rec < <(python3 -c 'import json,sys; o = json.loads(sys.argv[1])["outages"][0]
+print("%.4f %s" % (o["peak_m"], "%.1f" % o["recovery_s"] if o["recovered"] else "none"))' "$js")
+  fi
   recoveries+=("$rec")
   printf "%-18s %10s %10s %7s %8s %8s %11s\n" "$seq" "$a" "$b" "$r" "$cut" "$peak" "$rec"
 done
@@ -78,6 +82,9 @@ import sys
 at, for_s = sys.argv[1], sys.argv[2]
 r = [float(x) for x in sys.argv[3].split()]
 rec = sys.argv[4].split()
-worst = "none (not recovered in %d run(s))" % rec.count("none") if "none" in rec else "%.1f s" % max(map(float, rec))
+if "-" in rec or "none" in rec:
+    worst = "none (%d run(s) not recovered, %d without a figure)" % (rec.count("none"), rec.count("-"))
+else:
+    worst = "%.1f s" % max(map(float, rec))
 print("outage of %s s from %s s: mean ratio %.3f, worst %.3f; worst recovery %s" % (for_s, at, sum(r) / len(r), max(r), worst))
 PY

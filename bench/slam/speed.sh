@@ -29,7 +29,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=$2; shift 2 ;;
     --realtime) pacing="--realtime"; shift ;;
     --config-set) sets+=("$2"); shift 2 ;;
-    -h|--help) sed -n 2,19p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,18p "$0"; exit 0 ;;
     *) echo "speed.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done

@@ -367,8 +367,10 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     // pose relative to it, so a camera of anchor k is the reference's body pose with the
     // extrinsic T_ref_k · T_B_C (the reprojection residuals' right perturbation of T_W_Bref).
     // This replaced stiff relative-pose priors (σ 1e-4 rad, 1 mm) between the anchors and the
-    // reference: 20 more pose blocks and an ill-conditioned Hessian, for which the local BA ran
-    // to its 10 iterations where the vi run's stopped after 5 (bench/slam/speed.sh).
+    // reference, which made every anchor a pose block of the reduced system: per LM iteration
+    // the BA cost 2.2 x vi's on rosario_like_01, now 1.4 x (bench/slam/speed.sh). The iterations
+    // did not change (9.5 on average to vi's 5.1: after the second the cost still falls by 5e-6
+    // to 4e-5 relative per iteration, above the solver's 1e-6 function tolerance; cause not known).
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free && static_cast<int>(s) != ref_anchor) {
