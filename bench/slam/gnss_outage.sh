@@ -71,7 +71,7 @@ for seq in $sequences; do
   if js=$("$ev" recovery --ref "$dir/groundtruth.tum" --est "$work/runs/$seq/gap/trajectory.tum" \
           --outage "$at:$for_s" --json); then
     read -r peak rec < <(python3 -c 'import json,sys; o = json.loads(sys.argv[1])["outages"][0]
-print("%.4f %s" % (o["peak_m"], "%.1f" % o["recovery_s"] if o["recovered"] else "none"))' "$js")
+print("%.4f %s" % (o["peak_m"], "%.1f" % o["recovery_s"] if o["recovered"] else "none"))' "$js") || { peak=-; rec=-; }
   fi
   recoveries+=("$rec")
   printf "%-18s %10s %10s %7s %8s %8s %11s\n" "$seq" "$a" "$b" "$r" "$cut" "$peak" "$rec"
@@ -82,8 +82,10 @@ import sys
 at, for_s = sys.argv[1], sys.argv[2]
 r = [float(x) for x in sys.argv[3].split()]
 rec = sys.argv[4].split()
-if "-" in rec or "none" in rec:
-    worst = "none (%d run(s) not recovered, %d without a figure)" % (rec.count("none"), rec.count("-"))
+if "none" in rec:
+    worst = "none (%d run(s) not recovered)" % rec.count("none")
+elif "-" in rec:
+    worst = "n/a (%d run(s) without a figure)" % rec.count("-")
 else:
     worst = "%.1f s" % max(map(float, rec))
 print("outage of %s s from %s s: mean ratio %.3f, worst %.3f; worst recovery %s" % (for_s, at, sum(r) / len(r), max(r), worst))

@@ -6,8 +6,9 @@
 # length, frames dropped and peak RSS. Checks issue 6's goals (tracking median <= 15 ms and
 # 99th percentile <= 40 ms, local BA median <= 40 ms, a deterministic run >= 2x faster than real
 # time) and issue 7's cost of GNSS (tight's local BAs that had GNSS residuals within 10 % of
-# vi's BAs of the same keyframes: the median of the paired ratios). Timings need the machine to itself: run nothing else meanwhile. A benchmark, not a
-# test. Percentiles are nearest-rank.
+# vi's BAs of the same map and keyframe index: the median of the paired ratios). Timings need
+# the machine to itself: run nothing else meanwhile. A benchmark, not a test. Percentiles are
+# nearest-rank.
 #
 #   bench/slam/speed.sh [--build DIR] [--work DIR] [--sequence NAME] [--modes "vi tight"]
 #                       [--duration S] [--realtime] [--config-set "KEY: VALUE"]
@@ -29,7 +30,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=$2; shift 2 ;;
     --realtime) pacing="--realtime"; shift ;;
     --config-set) sets+=("$2"); shift 2 ;;
-    -h|--help) sed -n 2,18p "$0"; exit 0 ;;
+    -h|--help) sed -n 2,19p "$0"; exit 0 ;;
     *) echo "speed.sh: unknown argument $1" >&2; exit 2 ;;
   esac
 done
@@ -127,13 +128,14 @@ for m, r in rows.items():
     if deterministic:
         goal("x real time (deterministic)", r["rt"], ">=", 2)
 if "vi" in rows and "tight" in rows:
-    # Like for like: each tight BA that had GNSS residuals against vi's BA of the same keyframe
-    # index (the same window until the runs part; the paired ratio's median is robust to the
-    # stretches where a BA runs at half speed on this machine, seen in both modes).
-    vi_at = {b["kf"]: b for b in rows["vi"]["bas"]}
-    pairs = [(b, vi_at[b["kf"]]) for b in rows["tight"]["bas"] if b.get("gnss_residuals", 0) > 0 and b["kf"] in vi_at]
+    # Like for like: each tight BA that had GNSS residuals against vi's BA of the same map and
+    # keyframe index (the same window until the runs part; the paired ratio's median is robust to
+    # the stretches where a BA runs at half speed on this machine, seen in both modes).
+    vi_at = {(b["map"], b["kf"]): b for b in rows["vi"]["bas"]}
+    pairs = [(b, vi_at[(b["map"], b["kf"])]) for b in rows["tight"]["bas"]
+             if b.get("gnss_residuals", 0) > 0 and (b["map"], b["kf"]) in vi_at]
     if pairs:
-        print("GNSS cost: %d tight BAs with GNSS residuals (median %g of them) paired with vi's of the same keyframe;"
+        print("GNSS cost: %d tight BAs with GNSS residuals (median %g of them) paired with vi's of the same keyframe index;"
               " LM iterations %.1f vs %.1f (mean)" % (len(pairs), med([t["gnss_residuals"] for t, _ in pairs]),
               sum(t["iterations"] for t, _ in pairs) / len(pairs), sum(v["iterations"] for _, v in pairs) / len(pairs)))
         per_it = med([(t["ba_ms"] / max(1, t["iterations"])) / (v["ba_ms"] / max(1, v["iterations"])) for t, v in pairs])

@@ -80,6 +80,9 @@ PY
         elif [[ $mode != vi ]]; then
           python3 -c 'import json,sys
 for o in json.load(open(sys.argv[1]))["outages"]:
+    if o["skipped"]:  # a dropout at the very start or end: no figure
+        print("%s,%.2f,%.2f,,,skipped" % (sys.argv[2], o["from_s"], o["for_s"]))
+        continue
     print("%s,%.2f,%.2f,%.4f,%.4f,%s" % (sys.argv[2], o["from_s"], o["for_s"], o["level_m"], o["peak_m"],
           "%.2f" % o["recovery_s"] if o["recovered"] else "none"))' "$out/recovery.json" "$mode,$seq,$r" >> "$recovery"
         fi
@@ -121,13 +124,18 @@ if [[ $(wc -l < "$recovery") -gt 1 ]]; then
   python3 - "$recovery" <<'PY'
 import csv, sys
 worst = {}
+skipped = {}
 for r in csv.DictReader(open(sys.argv[1])):
     k = (r["sequence"], r["method"])
+    if r["recovery_s"] == "skipped":
+        skipped[k] = skipped.get(k, 0) + 1
+        continue
     v = float("inf") if r["recovery_s"] == "none" else float(r["recovery_s"])
     n, w = worst.get(k, (0, 0.0))
     worst[k] = (n + 1, max(w, v))
 for (seq, m), (n, w) in sorted(worst.items()):
-    print("  %-22s %-6s %3d dropout(s) x runs, worst recovery %s" % (seq, m, n, "none (not recovered)" if w == float("inf") else "%.1f s" % w))
+    print("  %-22s %-6s %3d dropout(s) x runs, worst recovery %s%s" % (seq, m, n, "none (not recovered)" if w == float("inf") else "%.1f s" % w,
+          ", %d at the start or end not measured" % skipped[(seq, m)] if (seq, m) in skipped else ""))
 PY
 fi
 echo "per-run figures: $extra; recoveries: $recovery"

@@ -285,7 +285,19 @@ TEST_CASE("furrow-eval recovery: outages given or found in a sensor's stamps", "
   REQUIRE(none.code == 0);
   CHECK(none.out.find("none") != std::string::npos);
 
+  // A found gap past the trajectory's end is reported as skipped, the others measured.
+  const Run tail = run({"recovery", "--ref", r, "--est", e, "--align", "none", "--gaps",
+                        write("rec_gnss_tail.csv", fixes.str() + "1120000000000,0,0,0\n"), "--json"});
+  REQUIRE(tail.code == 0);
+  CHECK(tail.out.find("\"skipped\":\"no pose after it\"") != std::string::npos);
+  CHECK(tail.out.find("\"recovery_s\":3.7") != std::string::npos);
+
   CHECK(run({"recovery", "--ref", r, "--est", e}).code == kExitUsage);  // no outage
+  CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--min-gap", "3"}).code == kExitUsage);
+  CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--hold", "0"}).code == kExitUsage);
+  CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--rel", "-1"}).code == kExitUsage);
+  CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--plot", "/tmp/x"}).code == kExitUsage);
+  CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--n-align", "2.5"}).code == kExitUsage);
   CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", "40:20", "--gaps", r}).code == kExitUsage);
   for (const char* bad : {"40", "40:", ":20", "40:0", "40:-3", "a:20", "40:20x"})
     CHECK(run({"recovery", "--ref", r, "--est", e, "--outage", bad}).code == kExitUsage);

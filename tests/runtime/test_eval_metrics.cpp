@@ -253,11 +253,12 @@ TEST_CASE("recovery after an outage: level, bound, hold, peak", "[eval][recovery
   REQUIRE(rec[0].recovery_s);
   CHECK(*rec[0].recovery_s == Approx(6.1).margin(1e-9));
   CHECK(rec[0].peak_m == Approx(1.0));
-  // A NaN error counts as above the bound.
+  // A NaN error counts as above the bound, and is left out of the peak.
   e[660] = std::numeric_limits<double>::quiet_NaN();
   rec = computeRecovery(t, e, {{40.0, 60.0}});
   REQUIRE(rec[0].recovery_s);
   CHECK(*rec[0].recovery_s == Approx(6.1).margin(1e-9));
+  CHECK(rec[0].peak_m == Approx(0.25));
   e[660] = 0.05;
 
   // The run ends before the error has held within the bound for 5 s: none, peak to the end.
@@ -274,9 +275,23 @@ TEST_CASE("recovery after an outage: level, bound, hold, peak", "[eval][recovery
   // Two outages, each with its own level.
   rec = computeRecovery(t, e, {{20.0, 30.0}, {40.0, 60.0}});
   REQUIRE(rec.size() == 2);
+  REQUIRE(rec[0].recovery_s);
+  REQUIRE(rec[1].recovery_s);
   CHECK(*rec[0].recovery_s == 0.0);
   CHECK(rec[0].peak_m == Approx(0.05));
   CHECK(*rec[1].recovery_s == Approx(3.7).margin(1e-9));
+  // Asked to, outages that cannot be measured are reported as such and the others measured.
+  RecoveryOptions skip;
+  skip.skip_unmeasurable = true;
+  rec = computeRecovery(t, e, {{-5.0, 10.0}, {40.0, 60.0}, {90.0, 120.0}}, skip);
+  REQUIRE(rec.size() == 3);
+  CHECK(rec[0].skipped == "no pose in the span before it");
+  CHECK_FALSE(rec[0].recovery_s);
+  CHECK(std::isnan(rec[0].peak_m));
+  CHECK(rec[1].skipped.empty());
+  REQUIRE(rec[1].recovery_s);
+  CHECK(*rec[1].recovery_s == Approx(3.7).margin(1e-9));
+  CHECK(rec[2].skipped == "no pose after it");
 
   // Bad outages and options are errors naming the problem.
   CHECK_THROWS_WITH(computeRecovery(t, e, {{60.0, 40.0}}), Catch::Contains("empty or reversed"));

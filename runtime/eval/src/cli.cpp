@@ -44,7 +44,7 @@ trajectory options (ape, rpe, plot):
   --align A         se3 | sim3 | posyaw | origin | none: how the estimate is aligned onto the
                     reference (Umeyama rigid, with scale, yaw+translation with z up, first pose,
                     nothing). Default: se3 for ape and plot, none for rpe.
-  --n-align N       (ape, plot) align on the first N associated poses only (default all)
+  --n-align N       (ape, plot, recovery) align on the first N associated poses only (default all)
   --relation R      trans (metres, default) | rot (degrees; needs orientation in both files)
   --json            print one JSON object: rmse mean median std min max sse, pairs, alignment
   --plot PREFIX     (ape, rpe) also write PREFIX_traj.{svg,png} (top view; ape only) and
@@ -66,9 +66,11 @@ recovery: how the APE returns after each outage (e.g. of GNSS fixes), from the p
   prints level, bound, error at the outage's end, peak and recovery time per outage.
   --outage AT:FOR   an outage from AT s after the reference's first stamp, FOR s long (repeatable)
   --gaps FILE       the outages are the gaps longer than --min-gap S (default 5) between the
-                    stamps of FILE: CSV, first column t [ns] (furrow's gnss.csv)
+                    stamps of FILE: CSV, first column t [ns] (furrow's gnss.csv); a gap with no
+                    pose before or after it is reported as skipped
   --json            one JSON object with "outages": [{from_s, for_s, level_m, bound_m,
-                    end_error_m, peak_m, recovered, recovery_s}] (from_s relative as AT)
+                    end_error_m, peak_m, recovered, recovery_s, skipped}] (from_s relative
+                    as AT; null where a figure does not exist)
 
 table: input CSV lines "method,sequence,ate_m" (one run each; lost/fail/nan for a failed run);
   prints mean (std) per method and sequence as Markdown, best in bold, and the relative change
@@ -329,23 +331,35 @@ std::pair<double, double> parseOutage(const std::string& v) {
 }
 
 int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::ostream&) {
-  auto valued = kTrajOpts;
-  valued.insert({"--n-align", "--outage", "--gaps", "--min-gap", "--before", "--hold", "--rel", "--abs"});
-  const Args a(args, 1, valued, {"--json"});
+  // The trajectory options less the plots'.
+  const Args a(args, 1,
+               {"--ref", "--est", "--ref-format", "--est-format", "--ref-times", "--est-times", "--max-dt", "--offset",
+                "--align", "--relation", "--n-align", "--outage", "--gaps", "--min-gap", "--before", "--hold", "--rel",
+                "--abs"},
+               {"--json"});
   ApeOptions opt;
   opt.align = parseAlignMode(a.get("--align").value_or("se3"));
   opt.relation = parseRelation(a.get("--relation").value_or("trans"));
   opt.max_dt_s = a.number("--max-dt", 0.01);
   opt.offset_s = a.number("--offset", 0.0);
-  opt.n_align = std::size_t(std::max(0.0, a.number("--n-align", 0)));
+  const double n_align = a.number("--n-align", 0);
+  if (n_align < 0 || n_align != std::floor(n_align)) throw UsageError("--n-align must be a non-negative integer");
+  opt.n_align = std::size_t(n_align);
   RecoveryOptions ro;
   ro.before_s = a.number("--before", ro.before_s);
   ro.hold_s = a.number("--hold", ro.hold_s);
   ro.rel = a.number("--rel", ro.rel);
   ro.abs_m = a.number("--abs", ro.abs_m);
+  if (!(ro.before_s > 0) || !(ro.hold_s > 0)) throw UsageError("--before and --hold must be positive");
+  if (ro.rel < 0 || ro.abs_m < 0) throw UsageError("--rel and --abs must not be negative");
   const auto given = a.all("--outage");
   const auto gaps_file = a.get("--gaps");
   if (given.empty() == !gaps_file) throw UsageError("give --outage AT:FOR (repeatable) or --gaps FILE, not both");
+  if (!gaps_file && a.get("--min-gap")) throw UsageError("--min-gap goes with --gaps");
+  const double min_gap_s = a.number("--min-gap", 5.0);
+  if (!(min_gap_s > 0)) throw UsageError("--min-gap must be positive");
+  // Found gaps that cannot be measured (at the very start or end) are reported, not fatal.
+  ro.skip_unmeasurable = gaps_file.has_value();
   const std::string est_path = a.require("--est");
   const Trajectory ref = loadRef(a);
   const Trajectory est = loadEst(a, est_path);
@@ -354,7 +368,7 @@ int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::os
   const double t0 = ref.t_s.front();
   std::vector<std::pair<double, double>> outages;
   if (gaps_file) {
-    outages = findGaps(readStampsNs(*gaps_file), a.number("--min-gap", 5.0));
+    outages = findGaps(readStampsNs(*gaps_file), min_gap_s);
   } else {
     for (const auto& v : given) {
       const auto [at, len] = parseOutage(v);
@@ -370,10 +384,12 @@ int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::os
                     ",\"abs\":" + num(ro.abs_m) + ",\"outages\":[";
     for (std::size_t i = 0; i < rec.size(); ++i) {
       const auto& o = rec[i];
+      const auto jn = [](double v) { return std::isfinite(v) ? num(v) : std::string("null"); };
       j += std::string(i ? "," : "") + "{\"from_s\":" + num(o.start_s - t0) + ",\"for_s\":" + num(o.end_s - o.start_s) +
-           ",\"level_m\":" + num(o.level_m) + ",\"bound_m\":" + num(o.bound_m) + ",\"end_error_m\":" +
-           num(o.end_error_m) + ",\"peak_m\":" + num(o.peak_m) + ",\"recovered\":" +
-           (o.recovery_s ? "true" : "false") + ",\"recovery_s\":" + (o.recovery_s ? num(*o.recovery_s) : "null") + "}";
+           ",\"level_m\":" + jn(o.level_m) + ",\"bound_m\":" + jn(o.bound_m) + ",\"end_error_m\":" +
+           jn(o.end_error_m) + ",\"peak_m\":" + jn(o.peak_m) + ",\"recovered\":" +
+           (o.recovery_s ? "true" : "false") + ",\"recovery_s\":" + (o.recovery_s ? num(*o.recovery_s) : "null") +
+           ",\"skipped\":" + (o.skipped.empty() ? std::string("null") : "\"" + o.skipped + "\"") + "}";
     }
     out << j << "]}\n";
   } else {
@@ -386,6 +402,11 @@ int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::os
                   "recovery_s");
     out << b;
     for (const auto& o : rec) {
+      if (!o.skipped.empty()) {
+        std::snprintf(b, sizeof b, "%9.2f %8.2f   skipped: %s\n", o.start_s - t0, o.end_s - o.start_s, o.skipped.c_str());
+        out << b;
+        continue;
+      }
       char rs[32];
       if (o.recovery_s)
         std::snprintf(rs, sizeof rs, "%.2f", *o.recovery_s);

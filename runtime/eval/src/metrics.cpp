@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numeric>
 
 #include "furrow/common/error.hpp"
@@ -262,11 +263,19 @@ std::vector<OutageRecovery> computeRecovery(const std::vector<double>& t_s, cons
     const auto lo = std::lower_bound(t_s.begin(), t_s.end(), a - opt.before_s) - t_s.begin();
     const auto at = std::lower_bound(t_s.begin(), t_s.end(), a) - t_s.begin();
     const auto after = std::lower_bound(t_s.begin(), t_s.end(), b) - t_s.begin();
-    if (at == lo) throw InvalidInput(std::string(what) + ": no pose in the span before it");
-    if (std::size_t(after) == t_s.size()) throw InvalidInput(std::string(what) + ": no pose after it");
     OutageRecovery r;
     r.start_s = a;
     r.end_s = b;
+    const char* unmeasurable = at == lo                                 ? "no pose in the span before it"
+                               : std::size_t(after) == t_s.size() ? "no pose after it"
+                                                                   : nullptr;
+    if (unmeasurable) {
+      if (!opt.skip_unmeasurable) throw InvalidInput(std::string(what) + ": " + unmeasurable);
+      r.level_m = r.bound_m = r.end_error_m = r.peak_m = std::numeric_limits<double>::quiet_NaN();
+      r.skipped = unmeasurable;
+      out.push_back(r);
+      continue;
+    }
     r.level_m = std::accumulate(error.begin() + lo, error.begin() + at, 0.0) / double(at - lo);
     r.bound_m = (1.0 + opt.rel) * r.level_m + opt.abs_m;
     r.end_error_m = error[std::size_t(after)];
@@ -282,7 +291,9 @@ std::vector<OutageRecovery> computeRecovery(const std::vector<double>& t_s, cons
         break;
       }
     }
-    r.peak_m = *std::max_element(error.begin() + at, error.begin() + std::ptrdiff_t(end));
+    r.peak_m = 0.0;
+    for (auto i = std::size_t(at); i < end; ++i)
+      if (std::isfinite(error[i])) r.peak_m = std::max(r.peak_m, error[i]);
     out.push_back(r);
   }
   return out;

@@ -69,7 +69,7 @@ class LocalMapper {
     double ms = 0;
     int iterations = 0;
     int window = 0, fixed = 0, points = 0, observations = 0, removed = 0;
-    int source_residuals = 0;  ///< residuals the factor source (tight GNSS fusion) added: fixes, priors
+    int source_residuals = 0;  ///< residuals the factor source added (tight: the GNSS fixes' position residuals)
     std::string status;
   };
 

@@ -122,6 +122,9 @@ struct RecoveryOptions {
   double hold_s = 5.0;     ///< the error stays within the bound this long to count [s]
   double rel = 0.25;       ///< relative margin over the level [-]
   double abs_m = 0.02;     ///< absolute margin [m] (or [deg] for a rotation APE)
+  /// An outage without a pose in the span before it or after it: a result with `skipped` set
+  /// (true) instead of an InvalidInput for the whole call (false).
+  bool skip_unmeasurable = false;
 };
 
 struct OutageRecovery {
@@ -129,14 +132,15 @@ struct OutageRecovery {
   double level_m = 0;             ///< L [m]
   double bound_m = 0;             ///< B [m]
   double end_error_m = 0;         ///< e at the first pose at or after b [m]
-  double peak_m = 0;              ///< see RecoveryOptions [m]
+  double peak_m = 0;              ///< see RecoveryOptions; non-finite errors left out [m]
   std::optional<double> recovery_s;  ///< time from b to the recovery [s]; none: not in this run
+  std::string skipped;            ///< why it could not be measured (skip_unmeasurable); empty otherwise
 };
 
 /// Recovery after each outage, from the per-pose errors `error` at the stamps `t_s` (increasing;
 /// computeApe's `t_s` and `error`). Throws InvalidInput for an empty or reversed outage, one
-/// without a pose in the level span before it or after it, or options that are not finite and
-/// non-negative (hold_s, before_s > 0).
+/// without a pose in the level span before it or after it (unless skip_unmeasurable), or options
+/// that are not finite and non-negative (hold_s, before_s > 0).
 std::vector<OutageRecovery> computeRecovery(const std::vector<double>& t_s, const std::vector<double>& error,
                                             const std::vector<std::pair<double, double>>& outages,
                                             const RecoveryOptions& opt = {});
