@@ -189,10 +189,8 @@ std::string alignTitle(const AlignInfo& a) {
   return "";
 }
 
-int cmdApe(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  auto valued = kTrajOpts;
-  valued.insert({"--n-align", "--save-aligned"});
-  const Args a(args, 1, valued, {"--json"});
+/// The APE options of ape and recovery (--align default se3).
+ApeOptions apeOptions(const Args& a) {
   ApeOptions opt;
   opt.align = parseAlignMode(a.get("--align").value_or("se3"));
   opt.relation = parseRelation(a.get("--relation").value_or("trans"));
@@ -201,6 +199,14 @@ int cmdApe(const std::vector<std::string>& args, std::ostream& out, std::ostream
   const double n_align = a.number("--n-align", 0);
   if (n_align < 0 || n_align != std::floor(n_align)) throw UsageError("--n-align must be a non-negative integer");
   opt.n_align = std::size_t(n_align);
+  return opt;
+}
+
+int cmdApe(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  auto valued = kTrajOpts;
+  valued.insert({"--n-align", "--save-aligned"});
+  const Args a(args, 1, valued, {"--json"});
+  const ApeOptions opt = apeOptions(a);
   const std::string est_path = a.require("--est");
   const Trajectory ref = loadRef(a);
   const Trajectory est = loadEst(a, est_path);
@@ -337,14 +343,7 @@ int cmdRecovery(const std::vector<std::string>& args, std::ostream& out, std::os
                 "--align", "--relation", "--n-align", "--outage", "--gaps", "--min-gap", "--before", "--hold", "--rel",
                 "--abs"},
                {"--json"});
-  ApeOptions opt;
-  opt.align = parseAlignMode(a.get("--align").value_or("se3"));
-  opt.relation = parseRelation(a.get("--relation").value_or("trans"));
-  opt.max_dt_s = a.number("--max-dt", 0.01);
-  opt.offset_s = a.number("--offset", 0.0);
-  const double n_align = a.number("--n-align", 0);
-  if (n_align < 0 || n_align != std::floor(n_align)) throw UsageError("--n-align must be a non-negative integer");
-  opt.n_align = std::size_t(n_align);
+  const ApeOptions opt = apeOptions(a);
   RecoveryOptions ro;
   ro.before_s = a.number("--before", ro.before_s);
   ro.hold_s = a.number("--hold", ro.hold_s);
