@@ -18,6 +18,7 @@
 # and recovery time.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
+. "$here/bench/slam/common.sh"
 build="$here/build"; work=/tmp/furrow-gnss-outage; gap=80:30; duration=""; sets=()
 sequences="rosario_like_01 rosario_like_02 rosario_like_03 rosario_like_04 rosario_like_05 rosario_like_06"
 while [[ $# -gt 0 ]]; do
@@ -42,16 +43,8 @@ printf "%-18s %10s %10s %7s %8s %8s %11s\n" sequence clean_ate_m gap_ate_m ratio
 ratios=(); recoveries=()
 for seq in $sequences; do
   dir="$work/seq/$seq${duration:+_${duration}s}"
-  # furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
-  if [[ ! -f $dir/.complete ]]; then
-    rm -rf "$dir"
-    "$sim" --scenario "$here/configs/sim/$seq.yaml" ${duration:+--duration $duration} --out "$dir" > "$work/sim_$seq.log"
-    touch "$dir/.complete"
-  fi
-  cfg="$work/$seq.yaml"; cp "$dir/furrow.yaml" "$cfg"
-  for kv in "${sets[@]}"; do
-    key=${kv%%:*}; grep -v "^$key:" "$cfg" > "$cfg.tmp" || true; mv "$cfg.tmp" "$cfg"; echo "$kv" >> "$cfg"
-  done
+  make_sequence "$sim" "$here/configs/sim/$seq.yaml" "$dir" "$work/sim_$seq.log" "$duration"
+  cfg="$work/$seq.yaml"; rig_config "$dir/furrow.yaml" "$cfg" "${sets[@]}"
   # The sequence's start: the first ground-truth stamp [s], to whole nanoseconds.
   t0_ns=$(awk '!/^#/ && NF { split($1, s, "."); printf "%s%s\n", s[1], substr(s[2] "000000000", 1, 9); exit }' "$dir/groundtruth.tum")
   awk -F, -v a="$((10#$t0_ns + at * 1000000000))" -v b="$((10#$t0_ns + (at + for_s) * 1000000000))" \

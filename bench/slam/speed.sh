@@ -19,6 +19,7 @@
 # a key of the sequence's furrow.yaml in every run.
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
+. "$here/bench/slam/common.sh"
 build="$here/build"; work=/tmp/furrow-speed; seq=rosario_like_01; modes="vi tight"; duration=""
 pacing="--deterministic"; sets=()
 while [[ $# -gt 0 ]]; do
@@ -43,16 +44,8 @@ for b in "$sim" "$slam"; do [[ -x $b ]] || { echo "speed.sh: $b not built" >&2; 
 [[ -f $here/configs/sim/$seq.yaml ]] || { echo "speed.sh: no scenario configs/sim/$seq.yaml" >&2; exit 2; }
 mkdir -p "$work"
 dir="$work/seq/$seq${duration:+_${duration}s}"
-# furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
-if [[ ! -f $dir/.complete ]]; then
-  rm -rf "$dir"
-  "$sim" --scenario "$here/configs/sim/$seq.yaml" ${duration:+--duration $duration} --out "$dir" > "$work/sim_$seq.log"
-  touch "$dir/.complete"
-fi
-cfg="$work/$seq.yaml"; cp "$dir/furrow.yaml" "$cfg"
-for kv in "${sets[@]}"; do
-  key=${kv%%:*}; grep -v "^$key:" "$cfg" > "$cfg.tmp" || true; mv "$cfg.tmp" "$cfg"; echo "$kv" >> "$cfg"
-done
+make_sequence "$sim" "$here/configs/sim/$seq.yaml" "$dir" "$work/sim_$seq.log" "$duration"
+cfg="$work/$seq.yaml"; rig_config "$dir/furrow.yaml" "$cfg" "${sets[@]}"
 echo "machine: $(nproc) cores, $(lscpu 2>/dev/null | sed -n 's/^Model name: *//p' | head -n1), load average $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "sequence: $dir, $pacing${sets[*]:+, with ${sets[*]}}"
 outs=()

@@ -21,6 +21,7 @@
 # (5 identical runs then give std 0: use --realtime for the paper's run-to-run spread).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
+. "$here/bench/slam/common.sh"
 build="$here/build"; work=/tmp/furrow-table1; runs=5; duration=""; mode_flag="--deterministic"
 sequences="rosario_like_01 rosario_like_02 rosario_like_03 rosario_like_04 rosario_like_05 rosario_like_06"
 while [[ $# -gt 0 ]]; do
@@ -46,12 +47,7 @@ recovery="$work/recovery.csv"; echo "method,sequence,run,from_s,for_s,level_m,pe
 : > "$work/gnss_raw.txt"
 for seq in $sequences; do
   dir="$work/seq/$seq${duration:+_${duration}s}"
-  # furrow-sim writes furrow.yaml before the images: only a finished sequence is reused.
-  if [[ ! -f $dir/.complete ]]; then
-    rm -rf "$dir"
-    "$sim" --scenario "$here/configs/sim/$seq.yaml" ${duration:+--duration $duration} --out "$dir" >/dev/null
-    touch "$dir/.complete"
-  fi
+  make_sequence "$sim" "$here/configs/sim/$seq.yaml" "$dir" /dev/null "$duration"
   for mode in vi loose tight; do
     for ((r = 1; r <= runs; r++)); do
       out="$work/runs/$seq/$mode/$r"; mkdir -p "$out"
