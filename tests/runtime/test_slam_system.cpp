@@ -6,10 +6,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "slam_sequence.hpp"
@@ -233,4 +235,99 @@ TEST_CASE("the IMU initialisation estimates the gyro bias and the tilt; the hori
   CHECK(worst_g < 1.5e-3);  // measured 5e-4; the generator's bias is up to 6e-3
   CHECK(worst_az < 5e-3);   // measured 1.2e-3
   CHECK(worst_axy < 0.01);  // measured 3e-4 (the generator's: 0.03)
+}
+
+TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference anchor; the run log counts the GNSS residuals",
+          "[slam][gnss]") {
+  // Once aligned, the keyframes before a tight window that its BA holds (the anchors: the
+  // keyframe before the window, the reference, and older ones that see its points) move as one
+  // rigid correction: each anchor's pose relative to the reference is the same after the BA as
+  // before. Checked around every local BA (the run log says which BA a keyframe had: the IMU
+  // initialisation's BAs from keyframe 0 move every keyframe freely).
+  const slam::RigConfig rg = rig();
+  const int window = rg.local_ba_window;
+  slam::SystemOptions o;
+  o.mode = slam::FusionMode::kTight;
+  o.deterministic = true;  // each keyframe's BA is over, and logged, when add() returns
+  const std::filesystem::path log_path =
+      std::filesystem::temp_directory_path() / ("furrow_test_rigid_anchors_" + std::to_string(::getpid()) + ".jsonl");
+  int bas_checked = 0, anchors_moved = 0, ba_lines = 0, with_gnss = 0;
+  double worst_rad = 0, worst_m = 0, largest_move_m = 0;
+  std::int64_t gnss_total = 0;
+  bool aligned = false, gnss_before_alignment = false;
+  std::string line;
+  auto number = [&](const std::string& key) -> std::int64_t {
+    const auto at = line.find("\"" + key + "\":");
+    if (at == std::string::npos) return -1;
+    return std::stoll(line.substr(at + key.size() + 3));
+  };
+  auto is = [&](const char* event) { return line.find(std::string("\"event\":\"") + event + "\"") != std::string::npos; };
+  slam::System::Stats stats;
+  {
+    slam::RunLog log(log_path);
+    slam::System sys(rg, o, &log);
+    std::ifstream tail(log_path);  // the log's lines as they are written (each is flushed)
+    REQUIRE(tail.good());
+    slam::AslSource src(sequence());
+    std::vector<slam::FramePose> before = sys.keyframes();
+    while (auto e = src.next()) {
+      sys.add(*e);
+      if (!std::holds_alternative<slam::StereoImages>(*e)) continue;
+      int local_ba_kf = -1;
+      bool init_ba = false;
+      while (std::getline(tail, line)) {
+        aligned |= is("gnss_aligned");
+        const bool local = is("local_ba");
+        if (!local && !is("imu_init_viba") && !is("imu_init_inertial")) continue;
+        ++ba_lines;
+        const std::int64_t n = number("gnss_residuals");
+        CHECK(n >= 0);
+        gnss_total += n;
+        with_gnss += n > 0;
+        gnss_before_alignment |= !aligned && n > 0;
+        if (local) local_ba_kf = static_cast<int>(number("kf"));
+        else init_ba = true;
+      }
+      tail.clear();  // at the end for now: read on after the next frame
+      std::vector<slam::FramePose> after = sys.keyframes();
+      const int ref = local_ba_kf - window;  // the keyframe before the window
+      if (local_ba_kf >= 0 && !init_ba && aligned && ref > 0 && local_ba_kf == static_cast<int>(after.size()) - 1 &&
+          after.size() == before.size() + 1) {
+        ++bas_checked;
+        const SE3d& ref0 = before[ref].state.T_W_B;
+        const SE3d& ref1 = after[ref].state.T_W_B;
+        for (int k = 0; k < ref; ++k) {
+          const SE3d& a = before[k].state.T_W_B;
+          const SE3d& b = after[k].state.T_W_B;
+          if (a.translation() == b.translation() && a.so3().quaternion().coeffs() == b.so3().quaternion().coeffs())
+            continue;  // not held by this BA
+          ++anchors_moved;
+          largest_move_m = std::max(largest_move_m, (a.translation() - b.translation()).norm());
+          const SE3d d = (ref0.inverse() * a).inverse() * (ref1.inverse() * b);  // identity if rigid
+          worst_rad = std::max(worst_rad, d.so3().log().norm());
+          worst_m = std::max(worst_m, d.translation().norm());
+        }
+      }
+      before = std::move(after);
+    }
+    sys.finish();
+    stats = sys.stats();
+  }
+  std::filesystem::remove(log_path);
+  INFO(bas_checked << " local BAs checked, " << anchors_moved << " anchor moves (largest " << largest_move_m
+                   << " m); worst change of a pose relative to the reference " << worst_rad << " rad, " << worst_m
+                   << " m. " << ba_lines << " BA lines, " << with_gnss << " with GNSS residuals, " << gnss_total
+                   << " in all; the fusion counted " << stats.gnss_factor_uses);
+  REQUIRE(stats.resets == 0);  // one map: the keyframe indices are the map's
+  REQUIRE(aligned);
+  REQUIRE(bas_checked > 10);
+  CHECK(anchors_moved > 0);
+  CHECK(largest_move_m > 1e-5);  // the correction is not vanishingly small
+  CHECK(worst_rad < 1e-9);
+  CHECK(worst_m < 1e-9);
+  // Every BA line counts the GNSS residuals it had: none before the alignment, and over all
+  // BAs they add up to the fusion's own count.
+  CHECK_FALSE(gnss_before_alignment);
+  CHECK(with_gnss > 10);
+  CHECK(gnss_total == stats.gnss_factor_uses);
 }

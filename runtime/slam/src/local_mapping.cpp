@@ -26,6 +26,16 @@ constexpr double kPreInitGyroBiasSigma = 0.02;  // [rad/s]
 constexpr double kPreInitAccelBiasSigma = 0.3;  // [m/s²]
 // The reference anchor's velocity when the anchors move as one correction (free, held loosely).
 constexpr double kAnchorVelocitySigmaMps = 0.05;  // [m/s]
+// The LM's starting damping in a local BA (the solver's default, Ceres's, is 1e-4). A local
+// window starts from the last BA's optimum plus one keyframe, and its steps are Gauss-Newton
+// steps in all but name: on rosario_like_01 the gain ratio was 1.00 at every step of every BA.
+// Marquardt's damping λ·diag(H) held back the directions whose curvature is small beside
+// their diagonal (in tight mode the rigid motion of the window with its points and the
+// reference anchor, which only the fixes and the anchor prior resist), so from 1e-4, divided
+// by 3 per step, the cost fell by 1e-5 relative per iteration until λ reached ~1e-7: 71 of
+// tight's 359 BAs stopped at the 10-iteration cap, 7.5 iterations on average to vi's 5.1.
+// From 1e-8: 3.3 and 3.2, no BA at the cap, the same final costs and ATEs (bench/slam/speed.sh).
+constexpr double kLocalBaInitialLambda = 1e-8;
 
 /// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ] (the core's noise model).
 Mat6<double> poseSqrtInfo(double sigma_rad, double sigma_m) {
@@ -134,6 +144,7 @@ void LocalMapper::process(int map_id, int kf) {
     return JsonLine(kind).add("map", map_id).add("kf", kf).add("ba_ms", r.ms).add("iterations", r.iterations)
         .add("window", r.window).add("fixed", r.fixed).add("points", r.points)
         .add("observations", r.observations).add("removed", r.removed).add("gnss_residuals", r.source_residuals)
+        .add("accepted", r.accepted).add("cost_initial", r.cost_initial).add("cost_final", r.cost_final)
         .add("status", r.status);
   };
   auto log_ba = [&](const char* kind, const BaResult& r) { ctx_.log_line(baLine(kind, r)); };
@@ -369,8 +380,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     // This replaced stiff relative-pose priors (σ 1e-4 rad, 1 mm) between the anchors and the
     // reference, which made every anchor a pose block of the reduced system: per LM iteration
     // the BA cost 2.2 x vi's on rosario_like_01, now 1.4 x (bench/slam/speed.sh). The iterations
-    // did not change (9.5 on average to vi's 5.1: after the second the cost still falls by 5e-6
-    // to 4e-5 relative per iteration, above the solver's 1e-6 function tolerance; cause not known).
+    // did not change; what made them more than vi's was the LM's damping (kLocalBaInitialLambda).
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free && static_cast<int>(s) != ref_anchor) {
@@ -492,10 +502,14 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
 
   solver::Options so;
   so.max_iterations = iterations;
+  if (init_stage == 0 && !inertial_only) so.initial_lambda = kLocalBaInitialLambda;
   if (!ctx_.options.deterministic) so.interrupt = &interrupt_;
   solver::LevenbergMarquardt<double> lm(so);
   const solver::Summary sum = lm.solve(P);
   res.iterations = sum.iterations;
+  res.accepted = sum.accepted_steps;
+  res.cost_initial = sum.initial_cost;
+  res.cost_final = sum.final_cost;
   res.status = solver::toString(sum.status);
   res.points = static_cast<int>(points.size());
   res.observations = static_cast<int>(obs.size());
