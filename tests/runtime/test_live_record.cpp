@@ -95,7 +95,7 @@ TEST_CASE("furrow-run --record --deterministic: furrow-slam replays the recordin
   REQUIRE(r.recording);
   CHECK(r.record.complete());
   CHECK(r.record.first_error.empty());
-  CHECK(r.stereo_frames >= 200);  // of 301: the pairs the live run kept up with (test_live_hil.cpp)
+  CHECK(r.stereo_frames >= 140);  // of 301: the pairs the live run kept up with (see test_live_hil.cpp)
   CHECK(r.gnss_fixes >= 90);
   CHECK(r.record.imu == r.imu_samples);
   CHECK(r.record.gnss == r.gnss_fixes);

@@ -240,9 +240,11 @@ TEST_CASE("the IMU initialisation estimates the gyro bias and the tilt; the hori
 TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference anchor; the run log counts the GNSS residuals",
           "[slam][gnss]") {
   // Once aligned, the keyframes before a tight window that its BA holds (the anchors: the
-  // keyframe before the window, the reference, and older ones that see its points) move as one
-  // rigid correction: each anchor's pose relative to the reference is the same after the BA as
-  // before. Checked around every local BA (the run log says which BA a keyframe had: the IMU
+  // keyframe before the window, which is the reference, and older ones that see the window's
+  // points) move as one rigid correction: each anchor's pose relative to the reference is the
+  // same after the BA as before (measured: to 1e-15 m). That fails if an anchor is ever held on
+  // its own (the fallback when the anchor prior is refused) or anything else moves old
+  // keyframes. Checked around every local BA (the run log says which BA a keyframe had: the IMU
   // initialisation's BAs from keyframe 0 move every keyframe freely).
   const slam::RigConfig rg = rig();
   const int window = rg.local_ba_window;
@@ -251,15 +253,15 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
   o.deterministic = true;  // each keyframe's BA is over, and logged, when add() returns
   const std::filesystem::path log_path =
       std::filesystem::temp_directory_path() / ("furrow_test_rigid_anchors_" + std::to_string(::getpid()) + ".jsonl");
-  int bas_checked = 0, anchors_moved = 0, ba_lines = 0, with_gnss = 0;
+  int bas_checked = 0, bas_moving_anchors = 0, anchors_moved = 0, ba_lines = 0, with_gnss = 0, prior_refused = 0;
   double worst_rad = 0, worst_m = 0, largest_move_m = 0;
   std::int64_t gnss_total = 0;
   bool aligned = false, gnss_before_alignment = false;
   std::string line;
-  auto number = [&](const std::string& key) -> std::int64_t {
+  auto number = [&](const std::string& key) -> double {  // NaN when missing or null
     const auto at = line.find("\"" + key + "\":");
-    if (at == std::string::npos) return -1;
-    return std::stoll(line.substr(at + key.size() + 3));
+    if (at == std::string::npos || line.compare(at + key.size() + 3, 4, "null") == 0) return std::nan("");
+    return std::stod(line.substr(at + key.size() + 3));
   };
   auto is = [&](const char* event) { return line.find(std::string("\"event\":\"") + event + "\"") != std::string::npos; };
   slam::System::Stats stats;
@@ -277,12 +279,16 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
       bool init_ba = false;
       while (std::getline(tail, line)) {
         aligned |= is("gnss_aligned");
+        prior_refused += is("anchor_prior_refused");
         const bool local = is("local_ba");
         if (!local && !is("imu_init_viba") && !is("imu_init_inertial")) continue;
         ++ba_lines;
-        const std::int64_t n = number("gnss_residuals");
-        CHECK(n >= 0);
-        gnss_total += n;
+        const double n = number("gnss_residuals");
+        REQUIRE(n >= 0);
+        gnss_total += static_cast<std::int64_t>(n);
+        // the solver's own figures: an accepted step never raises the cost
+        CHECK(number("cost_final") <= number("cost_initial"));
+        CHECK(number("accepted") <= number("iterations"));
         with_gnss += n > 0;
         gnss_before_alignment |= !aligned && n > 0;
         if (local) local_ba_kf = static_cast<int>(number("kf"));
@@ -294,6 +300,7 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
       if (local_ba_kf >= 0 && !init_ba && aligned && ref > 0 && local_ba_kf == static_cast<int>(after.size()) - 1 &&
           after.size() == before.size() + 1) {
         ++bas_checked;
+        const int moved_before = anchors_moved;
         const SE3d& ref0 = before[ref].state.T_W_B;
         const SE3d& ref1 = after[ref].state.T_W_B;
         for (int k = 0; k < ref; ++k) {
@@ -307,6 +314,7 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
           worst_rad = std::max(worst_rad, d.so3().log().norm());
           worst_m = std::max(worst_m, d.translation().norm());
         }
+        bas_moving_anchors += anchors_moved > moved_before;
       }
       before = std::move(after);
     }
@@ -314,19 +322,19 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
     stats = sys.stats();
   }
   std::filesystem::remove(log_path);
-  INFO(bas_checked << " local BAs checked, " << anchors_moved << " anchor moves (largest " << largest_move_m
+  INFO(bas_checked << " local BAs checked, " << bas_moving_anchors << " moved anchors: " << anchors_moved << " anchor moves (largest " << largest_move_m
                    << " m); worst change of a pose relative to the reference " << worst_rad << " rad, " << worst_m
                    << " m. " << ba_lines << " BA lines, " << with_gnss << " with GNSS residuals, " << gnss_total
                    << " in all; the fusion counted " << stats.gnss_factor_uses);
   REQUIRE(stats.resets == 0);  // one map: the keyframe indices are the map's
   REQUIRE(aligned);
-  REQUIRE(bas_checked > 10);
-  CHECK(anchors_moved > 0);
+  REQUIRE(bas_moving_anchors > 10);  // not a check of one BA
+  CHECK(prior_refused == 0);
   CHECK(largest_move_m > 1e-5);  // the correction is not vanishingly small
   CHECK(worst_rad < 1e-9);
   CHECK(worst_m < 1e-9);
-  // Every BA line counts the GNSS residuals it had: none before the alignment, and over all
-  // BAs they add up to the fusion's own count.
+  // The run log's plumbing: every BA line counts the GNSS residuals it had (none before the
+  // alignment, the fusion collects none then), and over all BAs they add up to the fusion's count.
   CHECK_FALSE(gnss_before_alignment);
   CHECK(with_gnss > 10);
   CHECK(gnss_total == stats.gnss_factor_uses);

@@ -26,15 +26,15 @@ constexpr double kPreInitGyroBiasSigma = 0.02;  // [rad/s]
 constexpr double kPreInitAccelBiasSigma = 0.3;  // [m/s²]
 // The reference anchor's velocity when the anchors move as one correction (free, held loosely).
 constexpr double kAnchorVelocitySigmaMps = 0.05;  // [m/s]
-// The LM's starting damping in a local BA (the solver's default, Ceres's, is 1e-4). A local
-// window starts from the last BA's optimum plus one keyframe, and its steps are Gauss-Newton
-// steps in all but name: on rosario_like_01 the gain ratio was 1.00 at every step of every BA.
-// Marquardt's damping λ·diag(H) held back the directions whose curvature is small beside
-// their diagonal (in tight mode the rigid motion of the window with its points and the
-// reference anchor, which only the fixes and the anchor prior resist), so from 1e-4, divided
-// by 3 per step, the cost fell by 1e-5 relative per iteration until λ reached ~1e-7: 71 of
-// tight's 359 BAs stopped at the 10-iteration cap, 7.5 iterations on average to vi's 5.1.
-// From 1e-8: 3.3 and 3.2, no BA at the cap, the same final costs and ATEs (bench/slam/speed.sh).
+// The LM's starting damping in a local BA (the solver's default, Ceres's, is 1e-4). A window
+// starts at the last BA's optimum plus one keyframe, where the problem is nearly quadratic (gain
+// ratio 1.00 at every step of every BA on rosario_like_01), so damping only slows it: λ·diag(H)
+// held back the directions of small curvature beside their diagonal (in tight mode the rigid
+// motion of the window, its points and the reference anchor, which only the fixes and the
+// anchor prior resist) until λ, divided by 3 per step, reached ~1e-7. Measured from the run log
+// (rosario_like_01, deterministic, all 359 local BAs): tight 7.55 iterations, 71 at the cap of
+// 10, vi 5.08; from 1e-8 3.26 and 3.23, none at the cap, the same ATEs and final costs. The
+// IMU initialisation's BAs start far from their optimum and keep the default.
 constexpr double kLocalBaInitialLambda = 1e-8;
 
 /// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ] (the core's noise model).
@@ -380,7 +380,8 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
     // This replaced stiff relative-pose priors (σ 1e-4 rad, 1 mm) between the anchors and the
     // reference, which made every anchor a pose block of the reduced system: per LM iteration
     // the BA cost 2.2 x vi's on rosario_like_01, now 1.4 x (bench/slam/speed.sh). The iterations
-    // did not change; what made them more than vi's was the LM's damping (kLocalBaInitialLambda).
+    // did not change (9.5 to vi's 5.1 over speed.sh's BAs with GNSS residuals, before and after);
+    // the excess was the LM's damping (kLocalBaInitialLambda: now 3.3 to 3.2).
     const SE3d T_ref_inv = slots[ref_anchor].st.T_W_B.inverse();
     for (std::size_t s = 0; s < ns; ++s)
       if (!slots[s].free && static_cast<int>(s) != ref_anchor) {
@@ -502,7 +503,7 @@ LocalMapper::BaResult LocalMapper::bundleAdjust(int map_id, int first, int last,
 
   solver::Options so;
   so.max_iterations = iterations;
-  if (init_stage == 0 && !inertial_only) so.initial_lambda = kLocalBaInitialLambda;
+  if (init_stage == 0) so.initial_lambda = kLocalBaInitialLambda;  // a local BA, not the initialisation's
   if (!ctx_.options.deterministic) so.interrupt = &interrupt_;
   solver::LevenbergMarquardt<double> lm(so);
   const solver::Summary sum = lm.solve(P);

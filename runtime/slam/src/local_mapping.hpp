@@ -70,8 +70,10 @@ class LocalMapper {
     int iterations = 0;
     int window = 0, fixed = 0, points = 0, observations = 0, removed = 0;
     int source_residuals = 0;  ///< residuals the factor source added (tight: the GNSS fixes' position residuals)
-    int accepted = 0;          ///< accepted LM steps (iterations - accepted were rejected)
-    double cost_initial = 0, cost_final = 0;  ///< F = ½ Σρ before and after the solve
+    int accepted = 0;          ///< accepted LM steps (of `iterations`, which also count rejected steps and failed solves)
+    /// F = ½ Σρ before and after the solve (equal when no step was accepted; logged even when the
+    /// status is not usable and the map was left as it was)
+    double cost_initial = 0, cost_final = 0;
     std::string status;
   };
 

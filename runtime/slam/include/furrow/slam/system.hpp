@@ -115,7 +115,7 @@ class System {
     std::int64_t gnss_rejected = 0;   ///< refused at the door (covariance, quality, time order)
     std::int64_t gnss_attached = 0;   ///< associated with a keyframe (tight) / a pose (loose)
     std::int64_t gnss_unattached = 0; ///< no keyframe near in time, or before IMU initialisation
-    std::int64_t gnss_factor_uses = 0;///< GNSS residuals added over all local BAs (tight)
+    std::int64_t gnss_factor_uses = 0;///< GNSS residuals added over all BAs (tight; the IMU initialisation's too)
     std::int64_t gnss_gated = 0;      ///< residuals refused by the χ² innovation gate (tight)
     bool imu_initialised = false;
     // Memory held by the maps (a long run stays bounded):
