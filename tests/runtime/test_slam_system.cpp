@@ -322,8 +322,8 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
     stats = sys.stats();
   }
   std::filesystem::remove(log_path);
-  INFO(bas_checked << " local BAs checked, " << bas_moving_anchors << " moved anchors: " << anchors_moved << " anchor moves (largest " << largest_move_m
-                   << " m); worst change of a pose relative to the reference " << worst_rad << " rad, " << worst_m
+  INFO(bas_checked << " local BAs checked, " << bas_moving_anchors << " moved anchors: " << anchors_moved
+                   << " anchor moves (largest " << largest_move_m << " m); worst change of a pose relative to the reference " << worst_rad << " rad, " << worst_m
                    << " m. " << ba_lines << " BA lines, " << with_gnss << " with GNSS residuals, " << gnss_total
                    << " in all; the fusion counted " << stats.gnss_factor_uses);
   REQUIRE(stats.resets == 0);  // one map: the keyframe indices are the map's

@@ -26,15 +26,16 @@ constexpr double kPreInitGyroBiasSigma = 0.02;  // [rad/s]
 constexpr double kPreInitAccelBiasSigma = 0.3;  // [m/s²]
 // The reference anchor's velocity when the anchors move as one correction (free, held loosely).
 constexpr double kAnchorVelocitySigmaMps = 0.05;  // [m/s]
-// The LM's starting damping in a local BA (the solver's default, Ceres's, is 1e-4). A window
-// starts at the last BA's optimum plus one keyframe, where the problem is nearly quadratic (gain
-// ratio 1.00 at every step of every BA on rosario_like_01), so damping only slows it: λ·diag(H)
-// held back the directions of small curvature beside their diagonal (in tight mode the rigid
-// motion of the window, its points and the reference anchor, which only the fixes and the
-// anchor prior resist) until λ, divided by 3 per step, reached ~1e-7. Measured from the run log
-// (rosario_like_01, deterministic, all 359 local BAs): tight 7.55 iterations, 71 at the cap of
-// 10, vi 5.08; from 1e-8 3.26 and 3.23, none at the cap, the same ATEs and final costs. The
-// IMU initialisation's BAs start far from their optimum and keep the default.
+// The LM's starting damping in a local BA (the solver's default, Ceres's, is 1e-4). A window starts
+// at the last BA's optimum plus one keyframe, where the problem is nearly quadratic (on
+// rosario_like_01, tight at λ0 1e-4: 2710 steps, 1 rejected, gain ratios 0.87-1.06, median 1.000,
+// 99 % above 0.97), so damping only slows it: λ·diag(H) held back the directions of small curvature
+// beside their diagonal (in tight mode the rigid motion of the window, its points and the reference
+// anchor, which only the fixes and the anchor prior resist) until λ, divided by 3 per step, was
+// down to 1e-7..1e-8. From the run log (rosario_like_01, deterministic, all 359 local BAs): tight
+// 7.55 iterations, 71 at the cap of 10, vi 5.08; from 1e-8 3.26 and 3.23, none at the cap, the same
+// ATEs and final costs. The IMU initialisation's BAs start far from their optimum and keep the
+// default.
 constexpr double kLocalBaInitialLambda = 1e-8;
 
 /// Square-root information diag(I/σ_rad, I/σ_m) of a pose tangent [ω; ρ] (the core's noise model).
