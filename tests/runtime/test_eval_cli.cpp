@@ -14,8 +14,12 @@
 #include "furrow/eval/export.hpp"
 #include "furrow/eval/plot.hpp"
 #include "furrow/gnss/enu.hpp"
+#include "json_number.hpp"
+#include "read_file.hpp"
 
 using namespace furrow::eval;
+using furrow::test::jsonNumber;
+using furrow::test::readFile;
 
 namespace {
 
@@ -41,20 +45,6 @@ std::string write(const std::string& name, const std::string& text) {
   const std::string p = (tmpDir() / name).string();
   std::ofstream(p) << text;
   return p;
-}
-
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-double jsonNumber(const std::string& json, const std::string& key) {
-  const std::regex re("\"" + key + "\":([-+0-9.eE]+)");
-  std::smatch m;
-  REQUIRE(std::regex_search(json, m, re));
-  return std::stod(m[1].str());
 }
 
 }  // namespace
@@ -92,12 +82,12 @@ TEST_CASE("furrow-eval plots write SVG and PNG", "[eval][cli][plot]") {
                      "--json"});
   REQUIRE(a.code == 0);
   for (const char* ext : {"_traj.svg", "_error.svg"}) {
-    const std::string svg = slurp(prefix + ext);
+    const std::string svg = readFile(prefix + ext);
     CHECK(svg.find("<svg") != std::string::npos);
     CHECK(svg.size() > 10000);
   }
   for (const char* ext : {"_traj.png", "_error.png"}) {
-    const std::string png = slurp(prefix + ext);
+    const std::string png = readFile(prefix + ext);
     REQUIRE(png.size() > 1000);
     CHECK(png.substr(1, 3) == "PNG");
   }
@@ -109,7 +99,7 @@ TEST_CASE("furrow-eval plots write SVG and PNG", "[eval][cli][plot]") {
   REQUIRE(p.code == 0);
   CHECK(p.out.find(multi + ".svg") != std::string::npos);
   CHECK(std::filesystem::file_size(multi + ".png") > 1000);
-  CHECK(slurp(multi + ".svg").find("<svg") != std::string::npos);
+  CHECK(readFile(multi + ".svg").find("<svg") != std::string::npos);
   CHECK(run({"plot", "--ref", kEvo + "KITTI_00_gt.txt", "--est", kEvo + "KITTI_00_ORB.txt", "--label", "a", "--label",
              "b", "--out", multi})
             .code == kExitUsage);
@@ -152,12 +142,12 @@ TEST_CASE("furrow-eval export to GeoJSON and KML through the ENU anchor", "[eval
   const Run r = run({"export", "--traj", traj, "--name", "run <1>", "--anchor", "-33.0,-60.65,30", "--geojson", gj,
                      "--kml", kml});
   REQUIRE(r.code == 0);
-  const std::string g = slurp(gj);
+  const std::string g = readFile(gj);
   CHECK(g.find("\"type\":\"FeatureCollection\"") != std::string::npos);
   CHECK(g.find("\"name\":\"run <1>\"") != std::string::npos);
   CHECK(g.find("[-60.650000000,-33.000000000,30.000]") != std::string::npos);  // lon, lat, h
   CHECK(g.find("\"path_length_m\":150.000") != std::string::npos);
-  const std::string k = slurp(kml);
+  const std::string k = readFile(kml);
   CHECK(k.find("<name>run &lt;1&gt;</name>") != std::string::npos);
   CHECK(k.find("-60.650000000,-33.000000000,30.000") != std::string::npos);
   // The exported east point lies 100 m east of the anchor.
@@ -238,7 +228,7 @@ TEST_CASE("furrow-eval with position-only ground truth, offsets and the aligned 
   CHECK(jsonNumber(a.out, "align_pairs") == 50);
   CHECK(jsonNumber(a.out, "max") < 1e-5);
   // The aligned estimate lies on the ground truth (first line: t = 100.55, at x = y = z = 0).
-  const std::string first = slurp(aligned).substr(0, slurp(aligned).find('\n'));
+  const std::string first = readFile(aligned).substr(0, readFile(aligned).find('\n'));
   std::istringstream in(first);
   double t = 0, x = 1, y = 1, z = 1;
   in >> t >> x >> y >> z;

@@ -14,6 +14,7 @@
 #include <variant>
 #include <vector>
 
+#include "json_number.hpp"
 #include "slam_sequence.hpp"
 
 using namespace furrow;
@@ -258,11 +259,7 @@ TEST_CASE("tight mode: a local BA carries its anchors rigidly with the reference
   std::int64_t gnss_total = 0;
   bool aligned = false, gnss_before_alignment = false;
   std::string line;
-  auto number = [&](const std::string& key) -> double {  // NaN when missing or null
-    const auto at = line.find("\"" + key + "\":");
-    if (at == std::string::npos || line.compare(at + key.size() + 3, 4, "null") == 0) return std::nan("");
-    return std::stod(line.substr(at + key.size() + 3));
-  };
+  auto number = [&](const std::string& key) { return test::jsonNumber(line, key); };  // NaN when missing or null
   auto is = [&](const char* event) { return line.find(std::string("\"event\":\"") + event + "\"") != std::string::npos; };
   slam::System::Stats stats;
   {
