@@ -6,7 +6,9 @@
 // changes coordinates only, and time adds the drift; the prior in a pose's right-perturbation
 // coordinates; a consistent covariance on noisy fixes (NEES); bad terms skipped; the receiver's
 // bias: its Gauss-Markov step, the prior given the bias (Schur complement), and a bias told apart
-// from the map's drift by its dynamics.
+// from the map's drift by its dynamics. The innovations' NIS, and the covariance scale estimated
+// from it (furrow/gnss/covariance_scale.hpp): its clamps, bad samples, and a receiver that
+// understates its σ by 1.6 found in the closed loop.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -15,6 +17,7 @@
 #include <vector>
 
 #include "furrow/gnss/correction_filter.hpp"
+#include "furrow/gnss/covariance_scale.hpp"
 #include "furrow/residuals/priors.hpp"
 #include "numdiff.hpp"
 
@@ -444,4 +447,113 @@ TEST_CASE("correction filter: a Gauss-Markov bias is told apart from the map's d
   // averages out only over several τ, so some of it stays in ρ.
   CHECK(rho_with < 0.9 * rho_without);
   CHECK(b_with < 0.6 * b_rms);        // the bias is tracked
+}
+
+namespace {
+// The NEES test's setup: `trials` filters of 150 fixes each on a random correction; the fixes'
+// true error is `understate` times the σ they report (0.5 m horizontal, 1 m vertical). Each
+// fix's information is divided by the scale in use (as gnss_fusion.cpp does) and its NIS fed
+// to `scale` when given. Returns the mean NIS over all fixes.
+double nisRun(int trials, double understate, gnss::CovarianceScale<double>* scale, unsigned seed) {
+  std::mt19937 gen(seed);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  const SO3<double> R_A_W = SO3<double>::exp(Vec3<double>(0, 0, -0.4));
+  const std::vector<Vec3<double>> p = path<double>(150);
+  double sum = 0;
+  long n = 0;
+  for (int k = 0; k < trials; ++k) {
+    State<double> c_true;
+    c_true << 1e-4 * nd(gen), 1e-4 * nd(gen), 2e-3 * nd(gen), 0.3 * nd(gen), 0.3 * nd(gen), 0.5 * nd(gen), 0.005 * nd(gen), 0, 0, 0;
+    const Vec3<double> p_ref = p[100];
+    gnss::RigidCorrectionFilter<double> f;
+    f.reset(p_ref, heldBias<double>(Cov<double>::Identity() * 1e6), 0);
+    for (const auto& q : p) {  // one fix at a time: the scale moves between them
+      Mat3<double> info = Mat3<double>::Identity() * 4;
+      info(2, 2) = 1;
+      const double k_used = scale ? scale->scale() : 1.0;
+      const Vec3<double> noise = understate * Vec3<double>(0.5 * nd(gen), 0.5 * nd(gen), 1.0 * nd(gen));
+      const Mat<double, 3, kDim> J = gnss::RigidCorrectionFilter<double>::jacobian(q, p_ref, R_A_W);
+      const std::vector<gnss::CorrectionTerm<double>> t{{q, Vec3<double>(-J * c_true + noise), Mat3<double>(info / k_used), 1.0}};
+      double nis = -1;
+      REQUIRE(f.absorb(t, R_A_W, &nis) == 1);
+      REQUIRE(std::isfinite(nis));
+      sum += nis;
+      ++n;
+      if (scale) scale->add(nis, 3);
+    }
+  }
+  return sum / static_cast<double>(n);
+}
+}  // namespace
+
+TEST_CASE("correction filter: the innovations' NIS, and the receiver's covariance scale found from it", "[gnss]") {
+  // A consistent receiver: the mean NIS is 3 less what the 7 estimated dof take (the sum of a
+  // batch's NIS is its residual χ² of 3·150 - 7 dof): 2.953; 100 trials (15000 fixes, variance
+  // 6 each) put it within ±0.07 at 99.9 %.
+  CHECK(nisRun(100, 1.0, nullptr, 11) == Approx(3.0 * (1.0 - 7.0 / 450.0)).margin(0.07));
+  // A receiver whose error is 1.6 × the σ it reports: the NIS grows by 1.6² = 2.56.
+  CHECK(nisRun(100, 1.6, nullptr, 12) == Approx(2.56 * 3.0 * (1.0 - 7.0 / 450.0)).margin(0.2));
+  // In the closed loop (the scale in use divides the information) the scale converges to it
+  // and the NIS comes back to 3: after 100 trials, the mean of the last 200 fixes' samples.
+  gnss::CovarianceScale<double> s;
+  nisRun(100, 1.6, &s, 13);
+  CHECK(s.scale() == Approx(2.56).epsilon(0.12));
+  CHECK(s.samples() == 15000);
+  CHECK(nisRun(20, 1.6, &s, 14) == Approx(3.0).epsilon(0.1));
+  // The consistent receiver is left at the floor of 1 (its samples scatter about 1).
+  gnss::CovarianceScale<double> c;
+  nisRun(100, 1.0, &c, 15);
+  CHECK(c.scale() < 1.25);
+  CHECK(c.scale() >= 1.0);
+}
+
+TEMPLATE_TEST_CASE("covariance scale: a plain mean at first, the clamps, and bad samples ignored", "[gnss][bad_input]", float,
+                   double) {
+  using T = TestType;
+  using S = gnss::CovarianceScale<T>;
+  typename S::Options o;
+  o.time_constant = T(4);
+  o.min_scale = T(1);
+  o.max_scale = T(10);
+  S s(o);
+  CHECK(s.scale() == T(1));
+  // samples k · NIS / m with k = 1: 6/3 = 2, then (k = 2) 2 · 12/3 = 8: the mean of 2 and 8.
+  CHECK(s.add(T(6), 3));
+  CHECK(s.scale() == Approx(2.0));
+  CHECK(s.add(T(12), 3));
+  CHECK(s.scale() == Approx(5.0));
+  // From the 4th sample on, α = 1/4.
+  CHECK(s.add(T(3 * 5), 3));  // sample 5 · 5 = 25: mean of three, 35/3
+  CHECK(s.scale() == Approx(10.0));  // clamped at max_scale
+  CHECK(s.add(T(0), 3));  // sample 0: 10 - 10/4
+  CHECK(s.scale() == Approx(7.5));
+  for (int i = 0; i < 50; ++i) s.add(T(0), 3);
+  CHECK(s.scale() == T(1));  // clamped at min_scale
+  const long n = s.samples();
+  const T nan = std::numeric_limits<T>::quiet_NaN();
+  CHECK_FALSE(s.add(nan, 3));
+  CHECK_FALSE(s.add(std::numeric_limits<T>::infinity(), 3));
+  CHECK_FALSE(s.add(T(-1), 3));
+  CHECK_FALSE(s.add(T(3), 0));
+  CHECK(s.samples() == n);
+  CHECK(s.scale() == T(1));
+}
+
+TEMPLATE_TEST_CASE("correction filter: the NIS of a term not folded in is NaN", "[gnss][bad_input]", float, double) {
+  using T = TestType;
+  gnss::RigidCorrectionFilter<T> f;
+  f.reset(Vec3<T>::Zero(), Cov<T>::Identity() * T(0.01), 0);
+  const std::vector<gnss::CorrectionTerm<T>> terms{
+      {Vec3<T>::Ones(), Vec3<T>::Ones(), Mat3<T>::Identity(), T(0)},  // zero weight
+      {Vec3<T>::Ones(), Vec3<T>(T(0.1), T(-0.2), T(0.3)), Mat3<T>::Identity() * T(4), T(1)},
+  };
+  T nis[2] = {T(-1), T(-1)};
+  // The second's NIS by hand: innovation r (mean 0), S = H P Hᵀ + Σ_z.
+  const Mat<T, 3, kDim> H = -gnss::RigidCorrectionFilter<T>::jacobian(Vec3<T>::Ones(), Vec3<T>::Zero(), SO3<T>());
+  const Mat3<T> S = H * f.covariance() * H.transpose() + Mat3<T>::Identity() * T(0.25);
+  const Vec3<T> r = terms[1].r_A;
+  const T expected = r.dot(S.ldlt().solve(r));
+  CHECK(f.absorb(terms, SO3<T>(), nis) == 1);
+  CHECK(std::isnan(nis[0]));
+  CHECK(nis[1] == Approx(expected).epsilon(1e-5));
 }

@@ -127,6 +127,13 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
   }
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_held", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_state: 1\nGNSS.anchor_prior: held")),
                     Catch::Contains("GNSS.bias_state"));
+  // The covariance scale from the innovations: off by default, only in the anchor filter.
+  CHECK_FALSE(slam::loadRigConfig(variant("adapt_def", "Camera.fps: 15", "Camera.fps: 15")).gnss_adapt_covariance);
+  CHECK(slam::loadRigConfig(variant("adapt_on", "Camera.fps: 15", "Camera.fps: 15\nGNSS.adapt_covariance: 1")).gnss_adapt_covariance);
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("adapt_held", "Camera.fps: 15", "Camera.fps: 15\nGNSS.adapt_covariance: 1\nGNSS.anchor_prior: held")),
+                    Catch::Contains("GNSS.adapt_covariance"));
+  CHECK_THROWS_WITH(slam::loadRigConfig(variant("adapt_bad", "Camera.fps: 15", "Camera.fps: 15\nGNSS.adapt_covariance: 2")),
+                    Catch::Contains("GNSS.adapt_covariance"));
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_tau0", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_tau_s: 0")),
                     Catch::Contains("GNSS.bias_tau_s"));
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_nan", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_sigma_v_m: .nan")),

@@ -36,6 +36,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <type_traits>
 #include <span>
 
@@ -109,10 +110,14 @@ class RigidCorrectionFilter {
 
   /// Folds in fixes (each once). Terms with a zero weight, non-finite values or a singular
   /// information are skipped, as is an update that would not be finite. Returns the number
-  /// folded in.
-  int absorb(std::span<const CorrectionTerm<T>> terms, const SO3<T>& R_A_W) {
+  /// folded in. With `nis` (terms.size() entries) each term's normalised innovation squared
+  /// νᵀ S⁻¹ ν (ν = r + J x before its update, S as above) is written there, NaN for a term
+  /// not folded in.
+  int absorb(std::span<const CorrectionTerm<T>> terms, const SO3<T>& R_A_W, T* nis = nullptr) {
     int n = 0;
-    for (const CorrectionTerm<T>& t : terms) {
+    for (std::size_t i = 0; i < terms.size(); ++i) {
+      const CorrectionTerm<T>& t = terms[i];
+      if (nis) nis[i] = std::numeric_limits<T>::quiet_NaN();
       if (!(t.weight > T(0)) || !t.p_W.allFinite() || !t.r_A.allFinite() || !t.info_A.allFinite()) continue;
       const Eigen::LDLT<Mat3<T>> info(t.info_A);
       if (info.info() != Eigen::Success || !(info.vectorD().array() > T(0)).all()) continue;
@@ -122,13 +127,15 @@ class RigidCorrectionFilter {
       const Eigen::LDLT<Mat3<T>> S_ldlt(S);
       if (S_ldlt.info() != Eigen::Success || !(S_ldlt.vectorD().array() > T(0)).all()) continue;
       const Mat<T, kDim, 3> K = S_ldlt.solve(H * P_).transpose();  // P Hᵀ S⁻¹ (P, S symmetric)
-      const State c = c_ + K * Vec3<T>(t.r_A - H * c_);              // innovation r + J c
+      const Vec3<T> innovation = t.r_A - H * c_;                     // r + J c
+      const State c = c_ + K * innovation;
       const Cov IKH = Cov::Identity() - K * H;
       Cov P = IKH * P_ * IKH.transpose() + K * R_n * K.transpose();
       P = T(0.5) * (P + P.transpose());
       if (!c.allFinite() || !P.allFinite()) continue;
       c_ = c;
       P_ = P;
+      if (nis) nis[i] = innovation.dot(S_ldlt.solve(innovation));
       ++n;
     }
     return n;

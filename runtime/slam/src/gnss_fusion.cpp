@@ -257,6 +257,7 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
   // the anchors' prior being the filter's given it (inBody); the window's fixes refine it once
   // they leave the window and are absorbed.
   const Vec3<double> bias = s.filter.bias();
+  const double k = s.cov_scale.scale();  // 1 unless adapt_covariance
   const int newest = win.kfs.empty() ? -1 : *std::max_element(win.kfs.begin(), win.kfs.end());
   bool newest_gated = false, newest_seen = false;
   for (const Item& it : items_) {
@@ -265,21 +266,31 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
     const SE3d& T = (*win.poses)[sl->second];
     const Vec3<double> z = it.z - bias;
     const Vec3<double> r = z - s.R_A0_W * (T * ctx_.rig.lever_arm_m - s.p_W_A0);
-    const double chi2 = r.dot(it.cov.ldlt().solve(r));
+    const Mat3<double> cov = k * it.cov;
+    const double chi2 = r.dot(cov.ldlt().solve(r));
 
     const bool is_newest = it.kf == newest;
     newest_seen |= is_newest;
+    if (opt_.adapt_covariance && it.kf >= s.scored_below) {
+      // The fix's innovation before any BA has fitted the map to it: S = k Σ_z + H P Hᵀ, the
+      // map's uncertainty from the anchor filter at the fix (H: its Jacobian, the bias's too).
+      const Mat<double, 3, 10> H = gnss::RigidCorrectionFilter<double>::jacobian(T * ctx_.rig.lever_arm_m, s.filter.reference(), s.R_A0_W);
+      const Mat3<double> S = cov + H * s.filter.covariance() * H.transpose();
+      const double nis = r.dot(S.ldlt().solve(r));
+      if (nis <= opt_.gate_chi2) s.cov_scale.add(nis, 3);
+    }
     if (chi2 > opt_.gate_chi2 && !ba_gate_open_) {
       ++stats_.gated;
       newest_gated |= is_newest;
       continue;
     }
-    const Mat3<double> L = solver::Gaussian<double, 3>::fromCovariance(it.cov).sqrtInformation();
+    const Mat3<double> L = solver::Gaussian<double, 3>::fromCovariance(cov).sqrtInformation();
     const auto loss = solver::Loss<double>::huber(opt_.huber_sigma);
     rids_.push_back(P.addResidual(residuals::GnssPosition<double>::withAntennaOrigin(z, ctx_.rig.lever_arm_m, s.p_W_A0, s.R_A0_W),
                                   {win.pose_blocks[sl->second]}, L, loss));
     ++stats_.used;
   }
+  s.scored_below = std::max(s.scored_below, newest + 1);
   if (newest_seen) {
     if (newest_gated) {
       if (s.gated_since_ns < 0) s.gated_since_ns = ba_t_ns_;
@@ -315,6 +326,7 @@ void GnssFusion::absorb(const Map& m, int below) {
   below = std::min(below, static_cast<int>(m.kfs.size()));
   std::vector<gnss::CorrectionTerm<double>> terms;
   const Vec3<double> bias = s.filter.bias();
+  const double scale = s.cov_scale.scale();
   for (int k = std::max(0, s.absorbed_below); k < below; ++k) {
     const KeyFrame& K = m.kfs[k];
     for (const GnssObservation& o : K.gnss) {
@@ -323,7 +335,7 @@ void GnssFusion::absorb(const Map& m, int below) {
       gnss::CorrectionTerm<double> t;
       t.p_W = K.state.T_W_B * ctx_.rig.lever_arm_m;
       t.r_A = z - s.R_A0_W * (t.p_W - s.p_W_A0);  // the filter takes its bias off
-      t.info_A = o.cov_m2.ldlt().solve(Mat3<double>::Identity());
+      t.info_A = (scale * o.cov_m2).ldlt().solve(Mat3<double>::Identity());
       const Vec3<double> rb = t.r_A - bias;
       const double chi2 = rb.dot(t.info_A * rb);
       if (!std::isfinite(chi2) || (chi2 > opt_.gate_chi2 && !ba_gate_open_)) continue;
@@ -338,7 +350,8 @@ void GnssFusion::absorb(const Map& m, int below) {
     const auto& P = s.filter.covariance();
     ctx_.log_line(JsonLine("gnss_filter").add("map", s.map_id).add("kf", below - 1).add("fixes", folded)
                       .add("omega_rad", {x[0], x[1], x[2]}).add("rho_m", {x[3], x[4], x[5]}).add("scale", x[6]).add("bias_m", {x[7], x[8], x[9]})
-                      .add("sigma_yaw_rad", std::sqrt(P(2, 2))).add("sigma_h_m", std::sqrt(0.5 * (P(3, 3) + P(4, 4)))));
+                      .add("sigma_yaw_rad", std::sqrt(P(2, 2))).add("sigma_h_m", std::sqrt(0.5 * (P(3, 3) + P(4, 4))))
+                      .add("cov_scale", s.cov_scale.scale()));
   }
 }
 

@@ -14,6 +14,7 @@
 #include "furrow/gnss/alignment.hpp"
 #include "furrow/gnss/correction_filter.hpp"
 #include "furrow/gnss/covariance.hpp"
+#include "furrow/gnss/covariance_scale.hpp"
 #include "furrow/gnss/enu.hpp"
 #include "local_mapping.hpp"
 
@@ -45,6 +46,11 @@ struct GnssOptions {
   // Gauss-Markov process of stationary σ horizontal, vertical [m] and correlation time [s].
   bool bias_state = false;
   double bias_sigma_h_m = 0.5, bias_sigma_v_m = 1.5, bias_tau_s = 120.0;
+  // Scale the receiver's covariance by how much it understates its error, estimated from each
+  // fix's innovation when it first enters a local BA (before the BA fits the map to it), with
+  // the anchor filter's uncertainty (furrow/gnss/covariance_scale.hpp; kFilter only). The
+  // scale applies in the window's factors, their gate and the filter.
+  bool adapt_covariance = false;
   // The anchors of a local BA: held fixed (the paper), a fixed σ each (Tuning::anchor_sigma_*),
   // or one rigid correction under the prior of a filter of the fixes that left the window
   // (anchorPrior; furrow/gnss/correction_filter.hpp).
@@ -116,6 +122,8 @@ class GnssFusion final : public BaFactorSource {
     SE3d T_W_Bref_start;
     int absorbed_below = 0;
     int absorbs = 0;  // folds into the filter (its log line every 10th)
+    gnss::CovarianceScale<double> cov_scale;  // the receiver's covariance scale (adapt_covariance)
+    int scored_below = 0;                     // keyframes whose fixes have been scored for it
   };
   struct Item {
     int kf, index;

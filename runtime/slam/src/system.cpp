@@ -75,6 +75,7 @@ struct System::Impl {
       go.bias_sigma_h_m = rig.gnss_bias_sigma_h_m;
       go.bias_sigma_v_m = rig.gnss_bias_sigma_v_m;
       go.bias_tau_s = rig.gnss_bias_tau_s;
+      go.adapt_covariance = rig.gnss_adapt_covariance;
       go.realign_growth = rig.gnss_realign_growth;
       go.anchor_prior = rig.gnss_anchor_prior;
       go.drift_h_m = rig.gnss_drift_h_m;

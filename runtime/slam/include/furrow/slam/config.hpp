@@ -45,6 +45,7 @@
 /// | `GNSS.bias_state` | – | 0 | 1: estimate the receiver's slowly varying bias (a first-order Gauss-Markov process in A0) in the anchor filter; the local BA takes the fixes less it. Needs `GNSS.anchor_prior: filter` |
 /// | `GNSS.bias_sigma_h_m` / `bias_sigma_v_m` | m | 0.5 / 1.5 | bias state: stationary σ of the bias, horizontal / vertical (a conventional receiver's slow error) |
 /// | `GNSS.bias_tau_s` | s | 120 | bias state: its correlation time (a bias that persists far longer is taken as the map's drift) |
+/// | `GNSS.adapt_covariance` | – | 0 | 1: scale the receiver's covariance by how much it understates its error, estimated online from each fix's innovation when it first enters a local BA, before the BA fits it (NIS with the anchor filter's uncertainty; never below the reported; `furrow/gnss/covariance_scale.hpp`). Needs `GNSS.anchor_prior: filter` |
 /// | `GNSS.anchor_prior` | – | filter | tight: how the keyframes anchoring a local BA are held once GNSS is aligned: `held` (fixed, the paper), `fixed` (a prior of fixed σ on each), `filter` (one correction of all of them under the mean and covariance of a filter of the fixes that left the window, `furrow/gnss/correction_filter.hpp`) |
 /// | `GNSS.drift_h_m_per_sqrt_s` / `drift_v_m_per_sqrt_s` | m/√s | 0.01 / 0.003 | `filter`: horizontal / vertical random walk of the map's drift |
 /// | `GNSS.drift_yaw_rad_per_sqrt_s` / `drift_tilt_rad_per_sqrt_s` | rad/√s | 1e-3 / 2e-5 | `filter`: yaw / roll-pitch random walk of the map's drift |
@@ -119,6 +120,7 @@ struct RigConfig {
   double gnss_bias_sigma_h_m = 0.5;        ///< its stationary σ, horizontal [m]
   double gnss_bias_sigma_v_m = 1.5;        ///< its stationary σ, vertical [m]
   double gnss_bias_tau_s = 120.0;          ///< its correlation time [s]
+  bool gnss_adapt_covariance = false;      ///< scale the receiver's covariance from the innovations (`GNSS.adapt_covariance`)
   /// How the keyframes anchoring a tight local BA are held once GNSS is aligned
   /// (`GNSS.anchor_prior`, runtime/slam/src/gnss_fusion.hpp).
   GnssAnchorPrior gnss_anchor_prior = GnssAnchorPrior::kFilter;
