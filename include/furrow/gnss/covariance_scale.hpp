@@ -1,17 +1,17 @@
 #pragma once
 /// @file
 /// How much a receiver understates its covariance, estimated online from the innovations of its
-/// fixes against a prediction that has not used them (a conventional receiver reporting σ 0.3 m
-/// for an error of 0.5 m is common: the fault "understated covariance" of issue 7). An
-/// innovation against an estimate already fitted to the fix is too small: it must be scored
-/// before.
+/// fixes against a prediction that has not used them (the fault "understated covariance" of
+/// issue 7, e.g. σ 0.3 m reported for an error of 0.5 m). An innovation against an estimate
+/// already fitted to the fix is too small: it must be scored before the fit.
 ///
 /// A fix of dimension m with innovation ν and innovation covariance S = H P Hᵀ + k Σ_z (Σ_z the
 /// reported covariance, k the scale in use) has the normalised innovation squared
 /// NIS = νᵀ S⁻¹ ν, E[NIS] = m when the model is right. When the receiver's true covariance is
 /// k* Σ_z and H P Hᵀ is small against it, E[NIS] ≈ m k*/k, so k · NIS/m is an unbiased sample
 /// of k*. The estimate is their exponentially weighted mean over about `time_constant` fixes,
-///   k ← k + α (k · NIS/m - k),  α = 1/time_constant,
+/// a plain mean over the first ones (n: samples so far, this one included),
+///   k ← k + α (k · NIS/m - k),  α = max(1/time_constant, 1/n),
 /// clamped to [min_scale, max_scale]: with min_scale 1 the reported covariance is a floor (a
 /// receiver that overstates its error is left as it is; that costs information, not
 /// consistency). With H P Hᵀ not small the sample is biased low (the scale is underestimated,

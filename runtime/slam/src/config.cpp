@@ -145,9 +145,9 @@ RigConfig loadRigConfig(const fs::path& file) {
   if (cfg.gnss_bias_state && cfg.gnss_anchor_prior != GnssAnchorPrior::kFilter)
     k.failKey("GNSS.bias_state", "needs GNSS.anchor_prior: filter (the bias is estimated in the anchor filter)");
   cfg.gnss_adapt_covariance = k.integer("GNSS.adapt_covariance", cfg.gnss_adapt_covariance ? 1 : 0, 0, 1) == 1;
-  // The scale is estimated from the anchor filter's innovations.
+  // The fixes' innovations are scored with the anchor filter's uncertainty.
   if (cfg.gnss_adapt_covariance && cfg.gnss_anchor_prior != GnssAnchorPrior::kFilter)
-    k.failKey("GNSS.adapt_covariance", "needs GNSS.anchor_prior: filter (the scale is estimated from the anchor filter's innovations)");
+    k.failKey("GNSS.adapt_covariance", "needs GNSS.anchor_prior: filter (the fixes' innovations are scored with the anchor filter's uncertainty)");
   cfg.gnss_drift_h_m = k.number("GNSS.drift_h_m_per_sqrt_s", cfg.gnss_drift_h_m, 1e-6, 10.0, "m/sqrt(s)");
   cfg.gnss_drift_v_m = k.number("GNSS.drift_v_m_per_sqrt_s", cfg.gnss_drift_v_m, 1e-6, 10.0, "m/sqrt(s)");
   cfg.gnss_drift_yaw_rad = k.number("GNSS.drift_yaw_rad_per_sqrt_s", cfg.gnss_drift_yaw_rad, 1e-8, 1.0, "rad/sqrt(s)");
