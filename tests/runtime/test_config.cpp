@@ -124,7 +124,11 @@ TEST_CASE("bad rig configs are errors naming the key and line", "[config]") {
     CHECK(b.gnss_bias_sigma_h_m == 0.4);
     CHECK(b.gnss_bias_sigma_v_m == 2.0);
     CHECK(b.gnss_bias_tau_s == 90.0);
+    CHECK(b.gnss_align_min_spread_m == 20.0);  // a drifting receiver's default: a longer path
   }
+  CHECK(slam::loadRigConfig(variant("spread_def", "Camera.fps: 15", "Camera.fps: 15")).gnss_align_min_spread_m == 8.0);
+  CHECK(slam::loadRigConfig(variant("spread_bias", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_state: 1\nGNSS.align_min_spread_m: 12"))
+            .gnss_align_min_spread_m == 12.0);
   CHECK_THROWS_WITH(slam::loadRigConfig(variant("bias_held", "Camera.fps: 15", "Camera.fps: 15\nGNSS.bias_state: 1\nGNSS.anchor_prior: held")),
                     Catch::Contains("GNSS.bias_state"));
   // The covariance scale from the innovations: off by default, only in the anchor filter.

@@ -121,12 +121,19 @@ RigConfig loadRigConfig(const fs::path& file) {
     if (a != "posyaw" && a != "se3") k.failKey("GNSS.alignment", "expected posyaw or se3, got '" + a + "'");
     cfg.gnss_align_se3 = a == "se3";
   }
-  cfg.gnss_align_min_spread_m = k.number("GNSS.align_min_spread_m", 8.0, 0.0, 1000.0, "m");
+  cfg.gnss_bias_state = k.integer("GNSS.bias_state", 0, 0, 1) == 1;
+  // A receiver whose error drifts (what the bias state is for) tilts a fit over a short path:
+  // its yaw error is about the bias's change over the fit divided by the path's length
+  // (σ_Δb / (√12 · spread) for a straight path), which the fit's white-noise σ does not see.
+  // Measured on gnss_conventional_04 (σ_h 0.8 m, τ 120 s): aligned at 8 m (38 s of fixes), the
+  // geo-referenced track turned 1.7° from the RTK track (2.7 m across the row 94 m along it;
+  // the formula's σ: 1.2°) and tight's ATE was 0.256 m; at 20 m, 0.175 m (the geo-referenced
+  // track within 0.5 m of the RTK track horizontally).
+  cfg.gnss_align_min_spread_m = k.number("GNSS.align_min_spread_m", cfg.gnss_bias_state ? 20.0 : 8.0, 0.0, 1000.0, "m");
   cfg.gnss_align_max_yaw_std_deg = k.number("GNSS.align_max_yaw_std_deg", 0.5, 0.01, 45.0, "deg");
   cfg.gnss_realign_growth = k.number("GNSS.realign_growth", 0.0, 0.0, 10.0, "");
   if (cfg.gnss_realign_growth > 0 && cfg.gnss_realign_growth < 1.05)
     k.failKey("GNSS.realign_growth", "expected 0 (held) or a growth factor of at least 1.05");
-  cfg.gnss_bias_state = k.integer("GNSS.bias_state", 0, 0, 1) == 1;
   // A refit moves A0's origin, which is the constant part of a bias state's estimate.
   if (cfg.gnss_bias_state && cfg.gnss_realign_growth > 0)
     k.failKey("GNSS.realign_growth", "cannot be combined with GNSS.bias_state: 1 (a refit moves the origin the bias state estimates against)");

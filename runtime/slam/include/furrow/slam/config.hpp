@@ -39,7 +39,7 @@
 /// | `GNSS.sigma_m` | m | 0 | nominal receiver σ per axis (informative) |
 /// | `GNSS.assoc_max_dt_s` | s | 0.3 | fix ↔ keyframe association threshold (tight; the fix is carried to the keyframe time with its velocity) |
 /// | `GNSS.alignment` | – | posyaw | `posyaw` (4-DoF, W is gravity-aligned) or `se3` (the paper) |
-/// | `GNSS.align_min_spread_m` | m | 8 | horizontal spread of the fixes before aligning |
+/// | `GNSS.align_min_spread_m` | m | 8; 20 with `GNSS.bias_state: 1` | horizontal spread (RMS distance to their centroid) of the fixes before aligning; a receiver whose error drifts needs a longer path (config.cpp) |
 /// | `GNSS.align_max_yaw_std_deg` | deg | 0.5 | align only once yaw is known to this |
 /// | `GNSS.realign_growth` | – | 0 | 0: R_A0W held after the first fit (the paper); g ≥ 1.05: refit R_A0W and the origin on all pairs whenever their number has grown by the factor g |
 /// | `GNSS.bias_state` | – | 0 | 1: estimate the receiver's slowly varying bias (a first-order Gauss-Markov process in A0) in the anchor filter; the local BA takes the fixes less it. Needs `GNSS.anchor_prior: filter` |
@@ -113,7 +113,7 @@ struct RigConfig {
   double gnss_sigma_m = 0;
   double gnss_assoc_max_dt_s = 0.3;        ///< [s]
   bool gnss_align_se3 = false;             ///< SE(3) alignment (the paper) instead of 4-DoF
-  double gnss_align_min_spread_m = 8.0;    ///< [m]
+  double gnss_align_min_spread_m = 8.0;    ///< [m] (20 by default with the bias state: loadRigConfig)
   double gnss_align_max_yaw_std_deg = 0.5; ///< [deg]
   double gnss_realign_growth = 0.0;        ///< 0: held; else refit when the pairs grew by this factor
   bool gnss_bias_state = false;            ///< receiver bias in the anchor filter (`GNSS.bias_state`)
