@@ -522,8 +522,8 @@ TEMPLATE_TEST_CASE("covariance scale: a plain mean at first, the clamps, and bad
   CHECK(s.scale() == Approx(2.0));
   CHECK(s.add(T(12), 3));
   CHECK(s.scale() == Approx(5.0));
-  // From the 4th sample on, α = 1/4.
   CHECK(s.add(T(3 * 5), 3));  // sample 5 · 5 = 25: mean of three, 35/3
+  // From the 4th sample on, α = 1/4.
   CHECK(s.scale() == Approx(10.0));  // clamped at max_scale
   CHECK(s.add(T(0), 3));  // sample 0: 10 - 10/4
   CHECK(s.scale() == Approx(7.5));
@@ -537,6 +537,14 @@ TEMPLATE_TEST_CASE("covariance scale: a plain mean at first, the clamps, and bad
   CHECK_FALSE(s.add(T(3), 0));
   CHECK(s.samples() == n);
   CHECK(s.scale() == T(1));
+  // Clamps given the wrong way round: the range is the one value min_scale.
+  typename S::Options w;
+  w.min_scale = T(2);
+  w.max_scale = T(1);
+  S one(w);
+  CHECK(one.scale() == T(2));
+  CHECK(one.add(T(300), 3));
+  CHECK(one.scale() == T(2));
 }
 
 TEMPLATE_TEST_CASE("correction filter: the NIS of a term not folded in is NaN", "[gnss][bad_input]", float, double) {

@@ -14,9 +14,9 @@
 ///   k ← k + α (k · NIS/m - k),  α = max(1/time_constant, 1/n),
 /// clamped to [min_scale, max_scale]: with min_scale 1 the reported covariance is a floor (a
 /// receiver that overstates its error is left as it is; that costs information, not
-/// consistency). With H P Hᵀ not small the sample is biased low (the scale is underestimated,
-/// never overestimated). Fixes the caller gated out as outliers are not given to it; a
-/// robustly down-weighted fix is given with its inflated S (its NIS is then bounded).
+/// consistency). With H P Hᵀ not small against k* Σ_z the sample is biased low; an S that
+/// leaves out some of the state's uncertainty biases it high. Outliers must not be given to it
+/// (the caller gates them, e.g. on this NIS).
 /// This is the variance-scale part of an adaptive Kalman filter (Mehra 1972; a Sage-Husa
 /// estimator restricted to one scale of R).
 
@@ -35,7 +35,9 @@ class CovarianceScale {
   };
 
   CovarianceScale() : CovarianceScale(Options{}) {}
-  explicit CovarianceScale(const Options& o) : opt_(o), k_(std::clamp(T(1), o.min_scale, o.max_scale)) {}
+  /// Options with max_scale below min_scale take max_scale = min_scale; a time_constant below
+  /// 1 (or NaN) is 1.
+  explicit CovarianceScale(const Options& o) : opt_(checked(o)), k_(std::clamp(T(1), opt_.min_scale, opt_.max_scale)) {}
 
   /// The scale k to multiply the reported covariance by [-].
   T scale() const { return k_; }
@@ -55,6 +57,11 @@ class CovarianceScale {
   }
 
  private:
+  static Options checked(Options o) {
+    if (!(o.max_scale >= o.min_scale)) o.max_scale = o.min_scale;
+    if (!(o.time_constant >= T(1))) o.time_constant = T(1);
+    return o;
+  }
   Options opt_;
   T k_;
   long n_ = 0;

@@ -208,6 +208,7 @@ void GnssFusion::tryAlign(const Map& m) {
     int newest = -1;
     for (const auto& pk : s.attached) newest = std::max(newest, pk.first);
     s.absorbed_below = newest + 1;
+    s.scored_below = std::max(s.scored_below, s.absorbed_below);  // their residuals are the fit's
   }
   // The origin of A0 in W from the fit over all pairs, not the antenna pose at the first fix:
   // the paper's choice makes the first fix's own error (σ per axis) a bias of every residual.
@@ -272,11 +273,16 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
     const bool is_newest = it.kf == newest;
     newest_seen |= is_newest;
     if (opt_.adapt_covariance && it.kf >= s.scored_below) {
-      // The fix's innovation before any BA has fitted the map to it: S = k Σ_z + H P Hᵀ, the
-      // map's uncertainty from the anchor filter at the fix (H: its Jacobian, the bias's too).
-      const Mat<double, 3, 10> H = gnss::RigidCorrectionFilter<double>::jacobian(T * ctx_.rig.lever_arm_m, s.filter.reference(), s.R_A0_W);
-      const Mat3<double> S = cov + H * s.filter.covariance() * H.transpose();
-      const double nis = r.dot(S.ldlt().solve(r));
+      // The fix's innovation before any BA has fitted the map to it, against the map moved by
+      // the correction the filter still asks (its mean, as in the filter's own update):
+      // ν = r + J x, S = k Σ_z + J P Jᵀ (J: d r / d x at the fix; r has the bias taken off).
+      // P is the filter's at its reference time, without the drift since (at most a window):
+      // S a little small, the scale a little high, the safe side. A fix beyond the gate on
+      // this S is an outlier, not a sample; no robust weight is applied.
+      const Mat<double, 3, 10> J = gnss::RigidCorrectionFilter<double>::jacobian(T * ctx_.rig.lever_arm_m, s.filter.reference(), s.R_A0_W);
+      const Vec3<double> nu = r + J.leftCols<7>() * s.filter.mean().head<7>();
+      const Mat3<double> S = cov + J * s.filter.covariance() * J.transpose();
+      const double nis = nu.dot(S.ldlt().solve(nu));
       if (nis <= opt_.gate_chi2) s.cov_scale.add(nis, 3);
     }
     if (chi2 > opt_.gate_chi2 && !ba_gate_open_) {
@@ -290,7 +296,10 @@ void GnssFusion::add(solver::Problem<double>& P, const BaWindow& win) {
                                   {win.pose_blocks[sl->second]}, L, loss));
     ++stats_.used;
   }
-  s.scored_below = std::max(s.scored_below, newest + 1);
+  int newest_free = -1;  // the fixes of free keyframes up to it have been scored
+  for (std::size_t i = 0; i < win.kfs.size(); ++i)
+    if (!win.fixed[i]) newest_free = std::max(newest_free, win.kfs[i]);
+  s.scored_below = std::max(s.scored_below, newest_free + 1);
   if (newest_seen) {
     if (newest_gated) {
       if (s.gated_since_ns < 0) s.gated_since_ns = ba_t_ns_;

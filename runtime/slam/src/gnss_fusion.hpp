@@ -122,7 +122,9 @@ class GnssFusion final : public BaFactorSource {
     SE3d T_W_Bref_start;
     int absorbed_below = 0;
     int absorbs = 0;  // folds into the filter (its log line every 10th)
-    gnss::CovarianceScale<double> cov_scale;  // the receiver's covariance scale (adapt_covariance)
+    // The receiver's covariance scale (adapt_covariance); a new map starts again at 1, as it
+    // starts the filter again.
+    gnss::CovarianceScale<double> cov_scale;
     int scored_below = 0;                     // keyframes whose fixes have been scored for it
   };
   struct Item {
