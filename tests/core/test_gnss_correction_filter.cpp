@@ -523,8 +523,8 @@ TEMPLATE_TEST_CASE("covariance scale: a plain mean at first, the clamps, and bad
   CHECK(s.add(T(12), 3));
   CHECK(s.scale() == Approx(5.0));
   CHECK(s.add(T(3 * 5), 3));  // sample 5 · 5 = 25: mean of three, 35/3
-  // From the 4th sample on, α = 1/4.
   CHECK(s.scale() == Approx(10.0));  // clamped at max_scale
+  // From the 4th sample on, α = 1/4.
   CHECK(s.add(T(0), 3));  // sample 0: 10 - 10/4
   CHECK(s.scale() == Approx(7.5));
   for (int i = 0; i < 50; ++i) s.add(T(0), 3);

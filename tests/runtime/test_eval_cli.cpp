@@ -228,7 +228,8 @@ TEST_CASE("furrow-eval with position-only ground truth, offsets and the aligned 
   CHECK(jsonNumber(a.out, "align_pairs") == 50);
   CHECK(jsonNumber(a.out, "max") < 1e-5);
   // The aligned estimate lies on the ground truth (first line: t = 100.55, at x = y = z = 0).
-  const std::string first = readFile(aligned).substr(0, readFile(aligned).find('\n'));
+  const std::string aligned_text = readFile(aligned);
+  const std::string first = aligned_text.substr(0, aligned_text.find('\n'));
   std::istringstream in(first);
   double t = 0, x = 1, y = 1, z = 1;
   in >> t >> x >> y >> z;
